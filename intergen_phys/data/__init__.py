@@ -1,0 +1,1 @@
+"""Datasets: the InterHuman layout reader, windows and masks, augmentations, the CMU builder."""

@@ -1,0 +1,138 @@
+"""The clip: the project's one unit of motion, and its ``.npz`` file format.
+
+A clip file is an ``.npz`` (no pickles) with
+
+=============  =====================  =============================================
+key            dtype / shape          meaning
+=============  =====================  =============================================
+``joints``     float32 (P, T, 22, 3)  SMPL-22 joint positions, metres, Y-up; P = 2
+                                      for a two-person clip (1 for a one-person one)
+``fps``        float64 ()             frames per second (> 0), 30 for InterHuman
+``text``       str ()                 optional description
+``features``   float32 (P, T, 262)    optional InterGen features, frame-aligned
+``meta``       str ()                 optional JSON object (provenance, diagnostics)
+=============  =====================  =============================================
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from intergen_phys.errors import ClipError
+from intergen_phys.fileio import atomic_savez
+from intergen_phys.representation import FEATURE_DIM
+from intergen_phys.skeleton import NUM_JOINTS
+
+MIN_FRAMES = 2
+
+
+@dataclass
+class Clip:
+    """A validated clip. Construction checks every field and raises :class:`ClipError`."""
+
+    joints: np.ndarray
+    fps: float = 30.0
+    text: str | None = None
+    features: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+    source: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        src = self.source
+        joints = np.asarray(self.joints)
+        if joints.ndim != 4 or joints.shape[0] not in (1, 2) or joints.shape[2:] != (NUM_JOINTS, 3):
+            raise ClipError(f"joints must have shape (2, T, 22, 3) (or (1, T, 22, 3)), got {joints.shape}", src)
+        if joints.shape[1] < MIN_FRAMES:
+            raise ClipError(f"a clip needs at least {MIN_FRAMES} frames, got {joints.shape[1]}", src)
+        if not np.isfinite(joints).all():
+            raise ClipError("joints contain NaN or Inf", src)
+        self.joints = joints.astype(np.float32, copy=False)
+        try:
+            fps = float(self.fps)
+        except (TypeError, ValueError):
+            raise ClipError(f"fps must be a number, got {self.fps!r}", src) from None
+        if not np.isfinite(fps) or fps <= 0:
+            raise ClipError(f"fps must be positive, got {fps}", src)
+        self.fps = fps
+        if self.features is not None:
+            feats = np.asarray(self.features)
+            expected = joints.shape[:2] + (FEATURE_DIM,)
+            if feats.shape != expected:
+                raise ClipError(f"features must have shape {expected}, got {feats.shape}", src)
+            if not np.isfinite(feats).all():
+                raise ClipError("features contain NaN or Inf", src)
+            self.features = feats.astype(np.float32, copy=False)
+        if self.text is not None and not isinstance(self.text, str):
+            raise ClipError(f"text must be a string, got {type(self.text).__name__}", src)
+        if not isinstance(self.meta, dict):
+            raise ClipError("meta must be a JSON object", src)
+
+    @property
+    def num_persons(self) -> int:
+        return int(self.joints.shape[0])
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.joints.shape[1])
+
+    @property
+    def duration_s(self) -> float:
+        return self.num_frames / self.fps
+
+    def save(self, path: str | Path) -> Path:
+        """Write the clip atomically; returns the path."""
+        return save_clip(self, path)
+
+
+def save_clip(clip: Clip, path: str | Path) -> Path:
+    """Write ``clip`` to ``path`` (``.npz``) atomically."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        raise ClipError("clip files end in .npz", path)
+    arrays: dict[str, np.ndarray] = {"joints": clip.joints, "fps": np.float64(clip.fps)}
+    if clip.text is not None:
+        arrays["text"] = np.str_(clip.text)
+    if clip.features is not None:
+        arrays["features"] = clip.features
+    if clip.meta:
+        arrays["meta"] = np.str_(json.dumps(clip.meta, sort_keys=True))
+    atomic_savez(path, **arrays)
+    return path
+
+
+def load_clip(path: str | Path) -> Clip:
+    """Read and validate a clip file; every problem is one :class:`ClipError` naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise ClipError("no such clip file", path)
+    try:
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ClipError("not a clip: expected an .npz archive, got a .npy array", path)
+        with data:
+            if "joints" not in data or "fps" not in data:
+                raise ClipError(f"not a clip: needs 'joints' and 'fps', has {sorted(data.files)}", path)
+            joints = data["joints"]
+            fps = data["fps"]
+            text = str(data["text"]) if "text" in data else None
+            features = data["features"] if "features" in data else None
+            meta_text = str(data["meta"]) if "meta" in data else None
+    except ClipError:
+        raise
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError) as err:
+        raise ClipError(f"corrupt or unreadable clip file ({err.__class__.__name__}: {err})", path) from None
+    meta: dict[str, Any] = {}
+    if meta_text:
+        try:
+            meta = json.loads(meta_text)
+        except json.JSONDecodeError as err:
+            raise ClipError(f"meta is not valid JSON: {err}", path) from None
+    if np.ndim(fps) != 0:
+        raise ClipError(f"fps must be a scalar, got shape {np.shape(fps)}", path)
+    return Clip(joints=joints, fps=float(fps), text=text, features=features, meta=meta, source=str(path))

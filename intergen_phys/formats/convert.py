@@ -1,0 +1,202 @@
+"""Converters between the clip and other formats, and the kind detection ``convert`` uses.
+
+Into clips: BVH (one file: a one-person clip; two files with one timeline: a two-person
+clip; CMU 31-joint or this project's SMPL-22 skeleton), InterHuman processed pairs, and
+the official sampler's output arrays. Out of clips: SMPL-22 BVH (one file per person).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from intergen_phys.errors import FormatError
+from intergen_phys.formats.bvh import read_bvh
+from intergen_phys.formats.clip import Clip, load_clip
+from intergen_phys.formats.cmu import cmu_to_smpl22, detect_profile, leading_rest_frames
+from intergen_phys.formats.interhuman import FPS as INTERHUMAN_FPS
+from intergen_phys.formats.interhuman import load_annotation, load_raw_motion, pair_paths
+from intergen_phys.formats.smpl_bvh import is_smpl_skeleton, smpl_bvh_to_joints, write_smpl_bvh
+from intergen_phys.normalizer import Normalizer
+from intergen_phys.representation import FEATURE_DIM, features_to_joints, process_pair
+from intergen_phys.resample import resample_frames
+
+KINDS = ("bvh", "interhuman", "sampler", "clip")
+DEFAULT_FPS = 30.0
+
+
+def bvh_to_clip(paths: list[str | Path], fps: float = DEFAULT_FPS, text: str | None = None) -> Clip:
+    """One or two BVH files sharing one timeline -> a clip at ``fps``.
+
+    CMU files: the added T-pose first frame (and leading dropouts) are dropped, positions are mapped to SMPL-22
+    (:mod:`intergen_phys.formats.cmu`), resampled with an anti-aliasing filter, and one
+    vertical shift puts the lowest joint of both persons over the whole clip at y = 0 (the
+    InterHuman floor rule, shared so the persons stay in one world frame). SMPL-22 BVH
+    files (this project's export) are read as they are.
+    """
+    if len(paths) not in (1, 2):
+        raise FormatError(f"give one BVH (one person) or two (a pair), got {len(paths)}")
+    files = [read_bvh(p) for p in paths]
+    profiles = [detect_profile(b) for b in files]
+    cmu = [p is not None for p in profiles]
+    smpl = [is_smpl_skeleton(b) for b in files]
+    for b, is_cmu, is_smpl in zip(files, cmu, smpl):
+        if not (is_cmu or is_smpl):
+            raise FormatError("unknown BVH skeleton: neither CMU 31-joint nor SMPL-22 joint names", b.source)
+    if len(set(cmu)) > 1:
+        raise FormatError(f"the two BVH files use different skeletons: {paths[0]} and {paths[1]}")
+    if len(files) == 2:
+        a, b = files
+        if a.motion.shape[0] != b.motion.shape[0] or abs(a.frame_time - b.frame_time) > 1e-9:
+            raise FormatError(
+                f"not one timeline: {a.motion.shape[0]} frames at {a.fps:.3f} fps vs "
+                f"{b.motion.shape[0]} at {b.fps:.3f} fps",
+                b.source,
+            )
+    source_fps = files[0].fps
+    if cmu[0]:
+        # The pair shares a timeline: drop the same leading frames from both.
+        skip = max(leading_rest_frames(b) for b in files)
+        people = [cmu_to_smpl22(b)[skip:] for b in files]
+        if people[0].shape[0] < 2:
+            raise FormatError("BVH has no motion frames after the T-pose frame", files[0].source)
+    else:
+        people = [smpl_bvh_to_joints(b) for b in files]
+    joints = np.stack(people)
+    if round(source_fps, 3) != round(fps, 3):
+        joints = resample_frames(joints, source_fps, fps, axis=1)
+    if cmu[0]:
+        joints[..., 1] -= joints[..., 1].min()
+    meta = {"source": [str(p) for p in paths], "source_fps": round(source_fps, 4),
+            "skeleton": profiles[0].name if cmu[0] else "smpl22"}
+    return Clip(joints=joints, fps=fps, text=text, meta=meta)
+
+
+def interhuman_to_clip(
+    person1: str | Path, person2: str | Path | None = None, annotation: str | Path | None = None
+) -> Clip:
+    """An InterHuman processed pair -> a two-person clip with official features.
+
+    ``person1`` alone must be a ``motions_processed/person1/N.npy`` path (the partner and
+    ``annots/N.txt`` are found beside it). Features are the official ones (person 2 aligned
+    into person 1's frame) and the joints are their positions, so the clip is T-1 frames.
+    """
+    if person2 is None:
+        person1, person2, found = pair_paths(person1)
+        annotation = annotation or (found if found.is_file() else None)
+    raw1, raw2 = load_raw_motion(person1), load_raw_motion(person2)
+    if raw1.shape[0] != raw2.shape[0]:
+        raise FormatError(f"the two persons have different lengths ({raw1.shape[0]} vs {raw2.shape[0]})", person2)
+    features, relative = process_pair(raw1, raw2)
+    texts = load_annotation(annotation) if annotation is not None else []
+    meta = {"source": [str(person1), str(person2)], "relative": relative.tolist(), "texts": texts}
+    return Clip(
+        joints=features_to_joints(features), fps=INTERHUMAN_FPS, text=texts[0] if texts else None,
+        features=features, meta=meta,
+    )
+
+
+def sampler_to_clip(
+    path: str | Path, normalizer: Normalizer | None = None, smooth_sigma: float = 0.0, text: str | None = None
+) -> Clip:
+    """The official sampler's output array -> clip.
+
+    Accepts ``(T, 2, 262)``, ``(2, T, 262)`` or ``(T, 524)`` (``[person 1 | person 2]``),
+    optionally with a leading batch axis of 1. With ``normalizer`` the array is taken as
+    normalised network output and de-normalised first. ``smooth_sigma > 0`` applies the
+    Gaussian filter over time (frames) that the official ``infer.py`` applies to joints
+    (it uses sigma 1); the default keeps the raw output.
+    """
+    path = Path(path)
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise FormatError("no such sampler output file", path) from None
+    except (ValueError, OSError, EOFError) as err:
+        raise FormatError(f"corrupt or unreadable .npy ({err})", path) from None
+    if not isinstance(arr, np.ndarray):
+        raise FormatError("expected a .npy array", path)
+    arr = np.asarray(arr, dtype=np.float32)
+    if arr.ndim == 4 and arr.shape[0] == 1:
+        arr = arr[0]
+    if arr.ndim == 3 and arr.shape[0] == 1 and arr.shape[-1] == 2 * FEATURE_DIM:
+        arr = arr[0]
+    if arr.ndim == 2 and arr.shape[1] == 2 * FEATURE_DIM:
+        features = arr.reshape(arr.shape[0], 2, FEATURE_DIM).transpose(1, 0, 2)
+    elif arr.ndim == 3 and arr.shape[1:] == (2, FEATURE_DIM):
+        features = arr.transpose(1, 0, 2)
+    elif arr.ndim == 3 and arr.shape[0] == 2 and arr.shape[2] == FEATURE_DIM:
+        features = arr
+    else:
+        raise FormatError(f"sampler output must be (T, 2, 262), (2, T, 262) or (T, 524), got {arr.shape}", path)
+    if not np.isfinite(features).all():
+        raise FormatError("sampler output contains NaN or Inf", path)
+    if normalizer is not None:
+        features = normalizer.denormalize(features)
+    joints = features_to_joints(features)
+    if smooth_sigma > 0:
+        joints = gaussian_filter1d(joints, smooth_sigma, axis=1, mode="nearest")
+    return Clip(joints=joints, fps=INTERHUMAN_FPS, text=text, features=np.ascontiguousarray(features),
+                meta={"source": [str(path)], "smooth_sigma": smooth_sigma})
+
+
+def clip_to_bvh(clip: Clip, out: str | Path) -> list[Path]:
+    """Write each person of ``clip`` as an SMPL-22 BVH; returns the written paths.
+
+    A one-person clip goes to ``out``; a two-person clip to ``<stem>_p1.bvh`` and
+    ``<stem>_p2.bvh`` beside it (one armature per file, as Blender imports them).
+    """
+    out = Path(out)
+    if clip.num_persons == 1:
+        targets = [out]
+    else:
+        targets = [out.with_name(f"{out.stem}_p{k + 1}{out.suffix}") for k in range(clip.num_persons)]
+    for person, target in zip(clip.joints, targets):
+        write_smpl_bvh(target, person, clip.fps)
+    return targets
+
+
+def detect_kind(paths: list[Path]) -> str:
+    """Guess the input kind from extensions and, for ``.npy``, the array shape."""
+    suffixes = {p.suffix.lower() for p in paths}
+    if suffixes == {".bvh"}:
+        return "bvh"
+    if suffixes == {".npz"} and len(paths) == 1:
+        return "clip"
+    if suffixes == {".npy"}:
+        if any(p.parent.name in ("person1", "person2") for p in paths):
+            return "interhuman"
+        try:
+            shape = np.load(paths[0], mmap_mode="r", allow_pickle=False).shape
+        except (ValueError, OSError, EOFError) as err:
+            raise FormatError(f"cannot read .npy to detect its kind ({err})", paths[0]) from None
+        return "sampler" if shape and shape[-1] in (FEATURE_DIM, 2 * FEATURE_DIM) else "interhuman"
+    raise FormatError(f"cannot detect the input kind of {', '.join(map(str, paths))}; pass --from one of {KINDS}")
+
+
+def load_any(paths: list[str | Path], kind: str | None = None, **options) -> Clip:
+    """Load inputs of any supported kind as a clip (``kind`` detected when ``None``)."""
+    paths = [Path(p) for p in paths]
+    kind = kind or detect_kind(paths)
+    text = options.get("text")
+    if kind == "bvh":
+        return bvh_to_clip(paths, fps=options.get("fps", DEFAULT_FPS), text=text)
+    if kind == "interhuman":
+        if len(paths) not in (1, 2):
+            raise FormatError("give motions_processed/person1/N.npy, or the person1 and person2 files")
+        clip = interhuman_to_clip(paths[0], paths[1] if len(paths) == 2 else None)
+    elif kind == "sampler":
+        if len(paths) != 1:
+            raise FormatError("give one sampler output file")
+        clip = sampler_to_clip(paths[0], options.get("normalizer"), options.get("smooth_sigma", 0.0), text)
+    elif kind == "clip":
+        if len(paths) != 1:
+            raise FormatError("give one clip file")
+        clip = load_clip(paths[0])
+    else:
+        raise FormatError(f"unknown input kind {kind!r}; one of {KINDS}")
+    if text is not None:
+        clip.text = text
+    return clip

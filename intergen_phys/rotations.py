@@ -1,0 +1,182 @@
+"""Rotation helpers: quaternions (w, x, y, z), the 6D layout, vector alignment, forward kinematics.
+
+Quaternion functions compute in float32 torch on purpose: the official InterGen
+``qrot_np``/``qbetween_np``/``qmul_np`` cast to float32 torch, and foot contacts are
+thresholds on those float32 results, so exact parity needs the same arithmetic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from intergen_phys.skeleton import CHILDREN, NUM_JOINTS, PARENTS
+
+
+def _t32(a: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.array(a, dtype=np.float32))
+
+
+def qmul(q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Hamilton product ``q * r`` of quaternions ``(..., 4)`` (w first), float32."""
+    qt, rt = _t32(q), _t32(r)
+    terms = torch.bmm(rt.reshape(-1, 4, 1), qt.reshape(-1, 1, 4))
+    w = terms[:, 0, 0] - terms[:, 1, 1] - terms[:, 2, 2] - terms[:, 3, 3]
+    x = terms[:, 0, 1] + terms[:, 1, 0] - terms[:, 2, 3] + terms[:, 3, 2]
+    y = terms[:, 0, 2] + terms[:, 1, 3] + terms[:, 2, 0] - terms[:, 3, 1]
+    z = terms[:, 0, 3] - terms[:, 1, 2] + terms[:, 2, 1] + terms[:, 3, 0]
+    return torch.stack((w, x, y, z), dim=1).reshape(qt.shape).numpy()
+
+
+def qinv(q: np.ndarray) -> np.ndarray:
+    """Inverse of unit quaternions ``(..., 4)``: the conjugate (x, y, z negated)."""
+    out = np.array(q, copy=True)
+    out[..., 1:] = -out[..., 1:]
+    return out
+
+
+def qrot(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)`` (broadcast), float32."""
+    v = np.asarray(v)
+    qt, vt = _t32(np.broadcast_to(np.asarray(q), v.shape[:-1] + (4,))), _t32(v)
+    qvec = qt[..., 1:]
+    uv = torch.cross(qvec, vt, dim=-1)
+    uuv = torch.cross(qvec, uv, dim=-1)
+    return (vt + 2 * (qt[..., :1] * uv + uuv)).numpy()
+
+
+def qbetween(v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
+    """Unit quaternion rotating direction ``v0`` onto ``v1`` (both ``(..., 3)``), float32."""
+    a, b = _t32(v0), _t32(v1)
+    v = torch.cross(a, b, dim=-1)
+    w = torch.sqrt((a**2).sum(-1, keepdim=True) * (b**2).sum(-1, keepdim=True)) + (a * b).sum(-1, keepdim=True)
+    q = torch.cat([w, v], dim=-1)
+    return (q / torch.linalg.norm(q, dim=-1, keepdim=True)).numpy()
+
+
+def matrix_to_6d(matrix: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` to the InterHuman 6D layout ``(..., 6)``.
+
+    The layout is the first two *columns* flattened row-major:
+    ``[R00, R01, R10, R11, R20, R21]`` (what the official ``rotation_6d_to_matrix`` decodes).
+    """
+    matrix = np.asarray(matrix)
+    return matrix[..., :, :2].reshape(matrix.shape[:-2] + (6,))
+
+
+def sixd_to_matrix(sixd: np.ndarray) -> np.ndarray:
+    """InterHuman 6D ``(..., 6)`` to rotation matrices ``(..., 3, 3)`` by Gram-Schmidt."""
+    sixd = np.asarray(sixd, dtype=np.float64)
+    a1, a2 = sixd[..., 0::2], sixd[..., 1::2]
+    b1 = a1 / np.linalg.norm(a1, axis=-1, keepdims=True)
+    a2 = a2 - (b1 * a2).sum(-1, keepdims=True) * b1
+    b2 = a2 / np.linalg.norm(a2, axis=-1, keepdims=True)
+    b3 = np.cross(b1, b2)
+    return np.stack([b1, b2, b3], axis=-1)
+
+
+def minimal_rotation(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Smallest rotation matrices ``(..., 3, 3)`` turning direction ``source`` onto ``target``.
+
+    Rodrigues' formula, vectorised; antiparallel inputs get a half turn about an axis
+    perpendicular to ``source``.
+    """
+    a = source / np.linalg.norm(source, axis=-1, keepdims=True)
+    b = target / np.linalg.norm(target, axis=-1, keepdims=True)
+    a, b = np.broadcast_arrays(a, b)
+    v = np.cross(a, b)
+    c = (a * b).sum(-1)
+    vx = np.zeros(v.shape + (3,))
+    vx[..., 0, 1], vx[..., 0, 2] = -v[..., 2], v[..., 1]
+    vx[..., 1, 0], vx[..., 1, 2] = v[..., 2], -v[..., 0]
+    vx[..., 2, 0], vx[..., 2, 1] = -v[..., 1], v[..., 0]
+    factor = 1.0 / np.maximum(1.0 + c, 1e-12)
+    rot = np.eye(3) + vx + vx @ vx * factor[..., None, None]
+    flip = c < -1 + 1e-9
+    if np.any(flip):
+        helper = np.where(np.abs(a[flip][:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        axis = np.cross(a[flip], helper)
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+        rot[flip] = 2 * axis[:, :, None] * axis[:, None, :] - np.eye(3)
+    return rot
+
+
+def kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Least-squares rotations ``(..., 3, 3)`` with ``R @ source_k ≈ target_k`` for K vectors.
+
+    ``source`` and ``target`` are ``(..., K, 3)``; K >= 2 non-parallel vectors fix the
+    rotation. Batched SVD with the reflection fix (Kabsch 1976).
+    """
+    cov = np.swapaxes(target, -1, -2) @ source
+    u, _, vt = np.linalg.svd(cov)
+    d = np.sign(np.linalg.det(u @ vt))
+    fix = np.ones(d.shape + (3,))
+    fix[..., 2] = d
+    return (u * fix[..., None, :]) @ vt
+
+
+def forward_kinematics(root: np.ndarray, local: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Joint positions from a root position and local rotations on the SMPL-22 tree.
+
+    ``root`` (T, 3) m; ``local`` (T, 22, 3, 3) rotation of each joint relative to its
+    parent (joint 0: global); ``offsets`` (22, 3) or (T, 22, 3) rest offsets from each
+    parent in the parent's rest frame. Returns (T, 22, 3).
+    """
+    frames = root.shape[0]
+    offsets = np.broadcast_to(offsets, (frames, NUM_JOINTS, 3))
+    glob = np.zeros((frames, NUM_JOINTS, 3, 3))
+    pos = np.zeros((frames, NUM_JOINTS, 3))
+    glob[:, 0], pos[:, 0] = local[:, 0], root
+    for j in range(1, NUM_JOINTS):
+        p = PARENTS[j]
+        glob[:, j] = glob[:, p] @ local[:, j]
+        pos[:, j] = pos[:, p] + np.einsum("tij,tj->ti", glob[:, p], offsets[:, j])
+    return pos
+
+
+def inverse_kinematics(
+    joints: np.ndarray, rest_offsets: np.ndarray, exact_children: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Local joint rotations ``(T, 22, 3, 3)`` that point each bone along the observed one.
+
+    Method: walk the tree from the root; a joint's global rotation maps the rest
+    directions of its child bones onto the observed directions (for one child, the
+    minimal rotation expressed in the parent's frame; for several, at pelvis and spine3,
+    a Kabsch least-squares fit), and its local rotation is ``G_parent^T G_joint``. Leaves
+    (feet, head, wrists) get the identity. Twist about a single-child bone is not
+    observable from positions and is set to the minimal one.
+
+    Returns ``(local, attach)``. ``attach[:, c]`` is an extra rotation between joint c's
+    parent and c: the identity unless ``exact_children`` is set, in which case it turns the
+    least-squares fit of a multi-child parent into an exact direction for each child (the
+    BVH writer stores it on a zero-length helper joint), and the walk continues from it.
+    """
+    joints = np.asarray(joints, dtype=np.float64)
+    frames = joints.shape[0]
+    eye = np.broadcast_to(np.eye(3), (frames, 3, 3))
+    glob = np.zeros((frames, NUM_JOINTS, 3, 3))
+    local = np.zeros((frames, NUM_JOINTS, 3, 3))
+    attach = np.tile(np.eye(3), (frames, NUM_JOINTS, 1, 1))
+    frame_of = np.zeros((frames, NUM_JOINTS, 3, 3))  # frame the joint hangs from
+    for j in range(NUM_JOINTS):
+        parent_frame = eye if PARENTS[j] < 0 else frame_of[:, j]
+        kids = CHILDREN[j]
+        if not kids:
+            glob[:, j] = parent_frame
+        elif len(kids) == 1:
+            # Minimal rotation in the parent's frame, so twist follows the parent.
+            observed = np.einsum("tji,tj->ti", parent_frame, joints[:, kids[0]] - joints[:, j])
+            glob[:, j] = parent_frame @ minimal_rotation(rest_offsets[kids[0]], observed)
+        else:
+            src = np.broadcast_to(rest_offsets[list(kids)], (frames, len(kids), 3))
+            dst = joints[:, list(kids)] - joints[:, j : j + 1]
+            src = src / np.linalg.norm(src, axis=-1, keepdims=True)
+            dst = dst / np.maximum(np.linalg.norm(dst, axis=-1, keepdims=True), 1e-12)
+            glob[:, j] = kabsch(src, dst)
+        local[:, j] = np.swapaxes(parent_frame, -1, -2) @ glob[:, j]
+        for c in kids:
+            if exact_children and len(kids) > 1:
+                observed = np.einsum("tji,tj->ti", glob[:, j], joints[:, c] - joints[:, j])
+                attach[:, c] = minimal_rotation(rest_offsets[c], observed)
+            frame_of[:, c] = glob[:, j] @ attach[:, c]
+    return local, attach
