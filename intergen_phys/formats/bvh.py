@@ -186,15 +186,18 @@ def write_bvh(
     local_rotations: np.ndarray,
     frame_time: float,
     end_sites: dict[int, np.ndarray] | None = None,
+    translations: dict[int, np.ndarray] | None = None,
 ) -> None:
-    """Write a BVH with a 6-channel root and 3-channel joints (``Zrotation Yrotation Xrotation``).
+    """Write a BVH: 6-channel root, 3-channel joints (``Zrotation Yrotation Xrotation``).
 
     ``offsets`` (J, 3), ``root_positions`` (F, 3) and ``local_rotations`` (F, J, 3, 3)
-    in the units and frame the file should carry. ``parents`` must be topologically
-    ordered. Written atomically.
+    in the units and frame the file should carry. ``translations`` maps a joint to per-frame
+    translations (F, 3) written as its own position channels (6 channels), which replace
+    its offset. ``parents`` must be topologically ordered. Written atomically.
     """
     frames, count = local_rotations.shape[:2]
     end_sites = end_sites or {}
+    translations = translations or {}
     children: dict[int, list[int]] = {j: [] for j in range(count)}
     for j, p in enumerate(parents):
         if p >= 0:
@@ -208,7 +211,7 @@ def write_bvh(
         out.append(f"{pad}{{")
         ox, oy, oz = offsets[j]
         out.append(f"{pad}\tOFFSET {ox:.6f} {oy:.6f} {oz:.6f}")
-        if parents[j] < 0:
+        if parents[j] < 0 or j in translations:
             out.append(f"{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation")
         else:
             out.append(f"{pad}\tCHANNELS 3 Zrotation Yrotation Xrotation")
@@ -224,15 +227,18 @@ def write_bvh(
 
     emit(0, 0)
     euler = Rotation.from_matrix(local_rotations.reshape(-1, 3, 3)).as_euler("ZYX", degrees=True)
-    euler = euler.reshape(frames, count * 3)
+    euler = euler.reshape(frames, count, 3)
     out.append("MOTION")
     out.append(f"Frames: {frames}")
-    out.append(f"Frame Time: {frame_time:.8f}")
-    rows = np.concatenate([root_positions, euler], axis=1)
-    # Channel order in the file follows the hierarchy traversal, which equals joint order
-    # only for a depth-first ordered skeleton; reorder to be safe.
-    order = _depth_first(children)
-    cols = [rows[:, :3]] + [euler[:, 3 * j : 3 * j + 3] for j in order]
+    out.append(f"Frame Time: {frame_time:.10f}")
+    # Channels are listed in hierarchy (depth-first) order.
+    cols = []
+    for j in _depth_first(children):
+        if parents[j] < 0:
+            cols.append(root_positions)
+        elif j in translations:
+            cols.append(translations[j])
+        cols.append(euler[:, j])
     rows = np.concatenate(cols, axis=1)
     with atomic_open(path, "w") as handle:
         handle.write("\n".join(out) + "\n")

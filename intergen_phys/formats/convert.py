@@ -142,11 +142,12 @@ def sampler_to_clip(
                 meta={"source": [str(path)], "smooth_sigma": smooth_sigma})
 
 
-def clip_to_bvh(clip: Clip, out: str | Path) -> list[Path]:
+def clip_to_bvh(clip: Clip, out: str | Path, rigid: bool = False) -> list[Path]:
     """Write each person of ``clip`` as an SMPL-22 BVH; returns the written paths.
 
     A one-person clip goes to ``out``; a two-person clip to ``<stem>_p1.bvh`` and
     ``<stem>_p2.bvh`` beside it (one armature per file, as Blender imports them).
+    ``rigid`` selects a rotations-only skeleton (see :mod:`intergen_phys.formats.smpl_bvh`).
     """
     out = Path(out)
     if clip.num_persons == 1:
@@ -154,7 +155,7 @@ def clip_to_bvh(clip: Clip, out: str | Path) -> list[Path]:
     else:
         targets = [out.with_name(f"{out.stem}_p{k + 1}{out.suffix}") for k in range(clip.num_persons)]
     for person, target in zip(clip.joints, targets):
-        write_smpl_bvh(target, person, clip.fps)
+        write_smpl_bvh(target, person, clip.fps, rigid)
     return targets
 
 

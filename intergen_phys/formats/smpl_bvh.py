@@ -1,12 +1,16 @@
 """Clip person <-> BVH on the SMPL-22 skeleton (the BVH Blender imports).
 
-Export: bone lengths are each bone's median over the clip; joint rotations come from
+Export: joint rotations come from
 inverse kinematics (:func:`intergen_phys.rotations.inverse_kinematics` with
 ``exact_children``). The pelvis and spine3 have three children each, which one rotation
 cannot aim exactly, so each of their children hangs from a zero-length helper joint
 (``pelvis_to_L_hip`` ...) carrying the correcting rotation. Every bone direction is then
-exact and a clip -> BVH -> clip round trip differs only where a bone's length differs from
-its median. Units metres, Y-up (Blender's importer converts to its Z-up).
+exact. Bone lengths: the offsets hold each bone's median length; by default (``rigid=False``)
+every joint also carries position channels with its bone's length in that frame, so
+generated clips whose bone lengths vary round-trip exactly (Blender reads such channels).
+``rigid=True`` writes rotations only: a rigid skeleton, and a round trip then differs
+where a bone's length differs from its median. Units metres, Y-up (Blender's importer
+converts to its Z-up).
 """
 
 from __future__ import annotations
@@ -28,13 +32,17 @@ def is_smpl_skeleton(bvh: Bvh) -> bool:
     return set(JOINT_NAMES) <= set(bvh.names)
 
 
-def write_smpl_bvh(path: str | Path, joints: np.ndarray, fps: float) -> None:
+def write_smpl_bvh(path: str | Path, joints: np.ndarray, fps: float, rigid: bool = False) -> None:
     """Write one person's joints ``(T, 22, 3)`` (m, Y-up) as an SMPL-22 BVH, atomically."""
     joints = np.asarray(joints, dtype=np.float64)
-    lengths = np.median(bone_lengths(joints), axis=0)
+    per_frame = bone_lengths(joints)
+    lengths = np.median(per_frame, axis=0)
     offsets = np.zeros((NUM_JOINTS, 3))
+    stretch: dict[int, np.ndarray] = {}
     for k, (_, child) in enumerate(BONES):
-        offsets[child] = REST_OFFSETS[child] / np.linalg.norm(REST_OFFSETS[child]) * lengths[k]
+        unit = REST_OFFSETS[child] / np.linalg.norm(REST_OFFSETS[child])
+        offsets[child] = unit * lengths[k]
+        stretch[child] = per_frame[:, k, None] * unit
     local, attach = inverse_kinematics(joints, REST_OFFSETS, exact_children=True)
 
     names: list[str] = []
@@ -42,6 +50,7 @@ def write_smpl_bvh(path: str | Path, joints: np.ndarray, fps: float) -> None:
     file_offsets: list[np.ndarray] = []
     rotations: list[np.ndarray] = []
     index_of: dict[int, int] = {}
+    translations: dict[int, np.ndarray] = {}
     for j in range(NUM_JOINTS):
         parent = PARENTS[j]
         attach_to = -1 if parent < 0 else index_of[parent]
@@ -52,6 +61,8 @@ def write_smpl_bvh(path: str | Path, joints: np.ndarray, fps: float) -> None:
             rotations.append(attach[:, j])
             attach_to = len(names) - 1
         index_of[j] = len(names)
+        if not rigid and parent >= 0:
+            translations[len(names)] = stretch[j]
         names.append(JOINT_NAMES[j])
         parents.append(attach_to)
         file_offsets.append(offsets[j])
@@ -70,6 +81,7 @@ def write_smpl_bvh(path: str | Path, joints: np.ndarray, fps: float) -> None:
         np.stack(rotations, axis=1),
         1.0 / fps,
         end_sites,
+        translations,
     )
 
 

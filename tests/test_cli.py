@@ -1,0 +1,56 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from intergen_phys.cli import main
+from intergen_phys.formats.clip import load_clip
+
+
+def test_python_m_runs_the_same_cli(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "intergen_phys", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "convert" in out.stdout
+
+
+def test_demo_convert_inspect(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path / "demo")]) == 0
+    clip_path = tmp_path / "demo" / "example.npz"
+    assert load_clip(clip_path).num_persons == 2
+    assert main(["convert", str(clip_path), "--out", str(tmp_path / "x.bvh")]) == 0
+    assert main(["convert", str(tmp_path / "x_p1.bvh"), str(tmp_path / "x_p2.bvh"), "--out", str(tmp_path / "y.npz")]) == 0
+    a, b = load_clip(clip_path).joints, load_clip(tmp_path / "y.npz").joints
+    assert np.abs(a - b).max() < 1e-3
+    capsys.readouterr()
+    assert main(["inspect", "--json", str(tmp_path / "y.npz")]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["persons"] == 2 and summary["frames"] == 90
+
+
+def test_bad_input_exit_codes(tmp_path, capsys):
+    (tmp_path / "bad.npz").write_bytes(b"nope")
+    assert main(["convert", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "o.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.npz" in err
+    assert not (tmp_path / "o.npz").exists()
+    assert main(["demo", "--out", str(tmp_path / "d")]) == 0
+    assert main(["inspect", str(tmp_path / "d" / "example.npz"), str(tmp_path / "bad.npz")]) == 1
+    assert main(["convert", str(tmp_path / "d" / "example.npz"), "--out", str(tmp_path / "o.txt")]) == 2
+
+
+def test_build_cmu(cmu_dir, tmp_path, capsys):
+    from intergen_phys.data.interhuman import InterHumanDataset
+
+    assert main(["data", "build-cmu", str(cmu_dir), "--out", str(tmp_path / "cmu"), "--partners", "1"]) == 0
+    root = tmp_path / "cmu"
+    assert (root / "split" / "test.txt").read_text().split() == ["real_18_01_19_01"]
+    sources = json.loads((root / "sources.json").read_text())
+    assert sources["real_18_01_19_01"]["kind"] == "real"
+    assert sum(v["kind"] == "composed" for v in sources.values()) == 52
+    assert "composed" in (root / "README.md").read_text()
+    ds = InterHumanDataset(root, "test")
+    item = ds[0]
+    assert item["length"] == 75  # 76 frames at 30 fps, one dropped by processing
+    assert "shake hands" in item["text"]
+    raw = np.load(root / "motions_processed" / "person1" / "real_18_01_19_01.npy")
+    assert raw.shape == (76, 312)

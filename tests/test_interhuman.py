@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+
+from intergen_phys.data.interhuman import InterHumanDataset
+from intergen_phys.errors import DatasetError, FormatError
+from intergen_phys.formats.convert import interhuman_to_clip, load_any, sampler_to_clip
+from intergen_phys.formats.interhuman import load_raw_motion, save_raw_motion
+from intergen_phys.representation import local_rotations_6d, process_pair, yup_to_raw
+from intergen_phys.synthetic import example_pair
+
+
+def _raw(joints):
+    pos = yup_to_raw(joints.astype(np.float32)).reshape(len(joints), -1)
+    return np.concatenate([pos, local_rotations_6d(joints).reshape(len(joints), -1)], axis=1)
+
+
+@pytest.fixture
+def interhuman_root(tmp_path):
+    """A small InterHuman folder made from the synthetic example."""
+    root = tmp_path / "ih"
+    ids = ["1", "2", "3"]
+    for k, name in enumerate(ids):
+        clip = example_pair(40 + 10 * k)
+        save_raw_motion(root / "motions_processed" / "person1" / f"{name}.npy", _raw(clip.joints[0]))
+        save_raw_motion(root / "motions_processed" / "person2" / f"{name}.npy", _raw(clip.joints[1]))
+        (root / "annots").mkdir(exist_ok=True)
+        (root / "annots" / f"{name}.txt").write_text("the left one waves\nthey meet\n")
+    (root / "split").mkdir()
+    (root / "split" / "train.txt").write_text("1\n2\n3\n4\n")
+    (root / "ignore_list.txt").write_text("3\n")
+    return root
+
+
+def test_interhuman_pair_to_clip(interhuman_root):
+    p1 = interhuman_root / "motions_processed" / "person1" / "1.npy"
+    clip = interhuman_to_clip(p1)
+    raw1 = load_raw_motion(p1)
+    raw2 = load_raw_motion(interhuman_root / "motions_processed" / "person2" / "1.npy")
+    expected, _ = process_pair(raw1, raw2)
+    np.testing.assert_array_equal(clip.features, expected)
+    assert clip.num_frames == raw1.shape[0] - 1
+    assert clip.text == "the left one waves"
+    assert load_any([p1]).num_frames == clip.num_frames  # kind detected
+
+
+def test_dataset_items(interhuman_root):
+    ds = InterHumanDataset(interhuman_root, "train", max_length=45, seed=3)
+    assert [r.name for r in ds.records] == ["1", "1_swap", "2", "2_swap"]
+    assert ds.bad_items and ds.bad_items[0][0] == "4"  # listed in the split, no files
+    item = ds[1]
+    assert item["motion"].shape == (45, 2, 262) and item["mask"].shape == (45,)
+    assert item["length"] == 39 and item["mask"][:39].all() and not item["mask"][39:].any()
+    assert not item["motion"][39:].any()  # raw zero padding
+    assert item["text"] in ("the right one waves", "they meet")
+    again = InterHumanDataset(interhuman_root, "train", max_length=45, seed=3)[1]
+    np.testing.assert_array_equal(again["motion"], item["motion"])  # reproducible from the seed
+    long_item = ds[2]
+    assert long_item["length"] == 45  # cropped to the window
+
+
+def test_dataset_errors(interhuman_root, tmp_path):
+    with pytest.raises(DatasetError, match="not an InterHuman folder"):
+        InterHumanDataset(tmp_path)
+    with pytest.raises(DatasetError, match="split/val.txt"):
+        InterHumanDataset(interhuman_root, "val")
+    (interhuman_root / "annots" / "2.txt").write_text("\n\n")
+    ds = InterHumanDataset(interhuman_root, "train", max_length=45)
+    assert any(name == "2" and "empty" in why for name, why in ds.bad_items)
+
+
+def test_malformed_interhuman_files(tmp_path):
+    np.save(tmp_path / "narrow.npy", np.zeros((10, 100), np.float32))
+    with pytest.raises(FormatError, match="narrow.npy: InterHuman motion needs"):
+        load_raw_motion(tmp_path / "narrow.npy")
+    bad = np.zeros((10, 192), np.float32)
+    bad[2, 5] = np.nan
+    np.save(tmp_path / "nan.npy", bad)
+    with pytest.raises(FormatError, match="NaN"):
+        load_raw_motion(tmp_path / "nan.npy")
+    (tmp_path / "corrupt.npy").write_bytes(b"\x93NUMPY garbage")
+    with pytest.raises(FormatError, match="corrupt.npy"):
+        load_raw_motion(tmp_path / "corrupt.npy")
+
+
+def test_sampler_output_to_clip(tmp_path, reference):
+    ref = reference("representation")
+    pair, _ = process_pair(ref["person1_motion"], ref["person2_motion"])
+    official_layout = pair.transpose(1, 0, 2)  # (T, 2, 262), as infer.py holds it
+    np.save(tmp_path / "out.npy", official_layout)
+    clip = sampler_to_clip(tmp_path / "out.npy")
+    np.testing.assert_array_equal(clip.features, pair)
+    assert clip.joints.shape == (2, 119, 22, 3)
+    np.save(tmp_path / "flat.npy", official_layout.reshape(119, 524))
+    np.testing.assert_array_equal(sampler_to_clip(tmp_path / "flat.npy").features, pair)
+    smooth = sampler_to_clip(tmp_path / "out.npy", smooth_sigma=1.0)
+    assert not np.allclose(smooth.joints, clip.joints)
+    np.save(tmp_path / "bad.npy", np.zeros((5, 3, 262)))
+    with pytest.raises(FormatError, match="bad.npy: sampler output must be"):
+        sampler_to_clip(tmp_path / "bad.npy")

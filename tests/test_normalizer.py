@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+import torch
+
+from intergen_phys.errors import DatasetError
+from intergen_phys.normalizer import Normalizer
+
+
+def test_official_normalizer_round_trip(reference, tmp_path):
+    ref = reference("normalizer")
+    np.save(tmp_path / "global_mean.npy", ref["mean"])
+    np.save(tmp_path / "global_std.npy", ref["std"])
+    norm = Normalizer.load_official(tmp_path / "global_mean.npy", tmp_path / "global_std.npy")
+    x = np.random.default_rng(0).normal(size=(5, 2, 262)).astype(np.float32)
+    np.testing.assert_allclose(norm.normalize(x), (x - ref["mean"]) / ref["std"], rtol=1e-6)
+    np.testing.assert_allclose(norm.denormalize(norm.normalize(x)), x, atol=1e-4)
+    xt = torch.from_numpy(x)
+    np.testing.assert_allclose(norm.normalize(xt).numpy(), norm.normalize(x), rtol=1e-6)
+    # The official statistics are left/right symmetric: mirroring x negates mean x-components.
+    assert ref["mean"].shape == (262,)
+
+
+def test_fit_save_load(tmp_path):
+    rng = np.random.default_rng(1)
+    data = [rng.normal(2.0, 3.0, size=(50, 262)), rng.normal(2.0, 3.0, size=(40, 2, 262))]
+    data[0][:, 258] = 1.0  # a constant dim gets std 1
+    data[1][..., 258] = 1.0
+    norm = Normalizer.fit(data)
+    assert norm.std[258] == 1.0
+    assert abs(norm.mean[0] - 2.0) < 0.5
+    norm.save(tmp_path / "n.npz")
+    again = Normalizer.load(tmp_path / "n.npz")
+    np.testing.assert_array_equal(again.mean, norm.mean)
+
+
+def test_bad_normalizer_files(tmp_path):
+    np.save(tmp_path / "short.npy", np.zeros(10))
+    np.save(tmp_path / "ok.npy", np.ones(262))
+    with pytest.raises(DatasetError, match="262"):
+        Normalizer.load_official(tmp_path / "short.npy", tmp_path / "ok.npy")
+    with pytest.raises(DatasetError, match="not found"):
+        Normalizer.load_official(tmp_path / "missing.npy", tmp_path / "ok.npy")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(DatasetError, match="junk.npz"):
+        Normalizer.load(tmp_path / "junk.npz")

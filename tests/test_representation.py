@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+
+from intergen_phys import representation as rep
+from intergen_phys.errors import ClipError
+from intergen_phys.rotations import forward_kinematics, inverse_kinematics
+from intergen_phys.skeleton import REST_OFFSETS, bone_lengths
+from intergen_phys.synthetic import example_pair
+
+
+def test_process_motion_matches_official(reference):
+    ref = reference("representation")
+    for k in (1, 2):
+        data, quat, xz = rep.process_motion(ref[f"person{k}_motion"], float(ref["feet_thre"]), int(ref["prev_frames"]))
+        expected = ref[f"person{k}_data"]
+        assert data.shape == expected.shape == (119, 262)
+        assert data.dtype == np.float32 and quat.dtype == np.float32 and xz.dtype == np.float64
+        np.testing.assert_allclose(data[:, :258], expected[:, :258], atol=5e-6)
+        np.testing.assert_array_equal(data[:, 258:], expected[:, 258:])  # contacts exactly
+        np.testing.assert_allclose(quat, ref[f"person{k}_root_quat_init"], atol=1e-6)
+        np.testing.assert_allclose(xz, ref[f"person{k}_root_pose_init_xz"], atol=1e-6)
+
+
+def test_align_pair_matches_official(reference):
+    ref = reference("representation")
+    f1, q1, x1 = rep.process_motion(ref["person1_motion"])
+    f2, q2, x2 = rep.process_motion(ref["person2_motion"])
+    before = f2.copy()
+    relative, aligned = rep.align_pair(f1, f2, q1, q2, x1, x2)
+    np.testing.assert_allclose(relative, ref["relative"], atol=2e-6)
+    np.testing.assert_allclose(aligned, ref["motion2_aligned"], atol=5e-6)
+    np.testing.assert_array_equal(f2, before)  # unlike the official code, no in-place change
+    pair, rel2 = rep.process_pair(ref["person1_motion"], ref["person2_motion"])
+    np.testing.assert_array_equal(pair[1], aligned)
+    np.testing.assert_array_equal(rel2, relative)
+
+
+def test_mirror_matches_official(reference):
+    ref = reference("mirror")
+    mirrored = rep.mirror(ref["motion"])
+    np.testing.assert_array_equal(mirrored, ref["mirrored"])
+    data, quat, xz = rep.process_motion(mirrored)
+    np.testing.assert_allclose(data[:, :258], ref["mirrored_data"][:, :258], atol=5e-6)
+    np.testing.assert_array_equal(data[:, 258:], ref["mirrored_data"][:, 258:])
+    np.testing.assert_allclose(quat, ref["mirrored_root_quat_init"], atol=1e-6)
+    np.testing.assert_allclose(xz, ref["mirrored_root_pose_init_xz"], atol=1e-6)
+    np.testing.assert_array_equal(rep.mirror(mirrored), ref["motion"])  # an involution
+
+
+def test_joints_to_features_reproduces_official_parts(reference):
+    ref = reference("representation")
+    official = ref["person1_data"]
+    # Re-encode the canonical joints with the official rotations: positions, velocities and
+    # contacts of the first T-1 frames must agree with the official features.
+    joints = rep.features_to_joints(official)
+    feats = rep.joints_to_features(joints, rotations=official[:, 132:258])
+    np.testing.assert_allclose(feats[:, :132], official[:-1, :132], atol=1e-6)
+    np.testing.assert_array_equal(feats[:, 258:], official[:-1, 258:])
+    same = rep.joints_to_features(joints, rotations=official[:, 132:258], keep_length=True)
+    assert same.shape == official.shape
+    np.testing.assert_allclose(same[:-1], feats)
+
+
+def test_inverse_kinematics_recovers_positions():
+    joints = example_pair().joints[0].astype(np.float64)
+    local, _ = inverse_kinematics(joints, REST_OFFSETS)
+    lengths = bone_lengths(joints)[0]
+    offsets = np.zeros((22, 3))
+    offsets[1:] = REST_OFFSETS[1:] / np.linalg.norm(REST_OFFSETS[1:], axis=-1, keepdims=True) * lengths[:, None]
+    recon = forward_kinematics(joints[:, 0], local, offsets)
+    # The synthetic motion is built from these rest directions: exact up to float error.
+    assert np.abs(recon - joints).max() < 1e-6
+    six = rep.local_rotations_6d(joints)
+    assert six.shape == (joints.shape[0], 21, 6)
+
+
+def test_joints_to_features_rejects_bad_input():
+    with pytest.raises(ClipError, match="shape"):
+        rep.joints_to_features(np.zeros((10, 21, 3)))
+    bad = np.zeros((10, 22, 3))
+    bad[3, 4, 1] = np.nan
+    with pytest.raises(ClipError, match="NaN"):
+        rep.joints_to_features(bad)
+    with pytest.raises(ClipError, match="shape"):
+        rep.process_motion(np.zeros((10, 191)))
+    with pytest.raises(ClipError, match="2 frames"):
+        rep.process_motion(np.zeros((1, 192)))
+
+
+def test_foot_contact_rule_is_strict():
+    pos = np.zeros((3, 22, 3), dtype=np.float32)
+    pos[:, 7, 1] = 0.12  # exactly the ankle threshold: not a contact
+    pos[:, 10, 1] = 0.049
+    pos[1:, 8, 0] = 0.0317  # 0.0317^2 = 0.001005 > feet_thre in frame 0, still after
+    contact = rep.foot_contacts(pos)
+    assert contact[:, 0].tolist() == [0, 0]
+    assert contact[:, 1].tolist() == [1, 1]
+    assert contact[0, 2] == 0 and contact[1, 2] == 1
