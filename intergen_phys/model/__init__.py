@@ -1,0 +1,1 @@
+"""The InterGen model: cooperative denoiser, diffusion (schedule, DDIM, CFG), losses."""

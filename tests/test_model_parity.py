@@ -1,0 +1,102 @@
+"""Parity of the denoiser, schedule and DDIM with the official reference vectors."""
+
+import numpy as np
+import pytest
+import torch
+
+from intergen_phys.errors import IntergenPhysError
+from intergen_phys.model.denoiser import DenoiserConfig, InterDenoiser, PRESETS, load_official_denoiser, preset
+from intergen_phys.model.diffusion import Schedule, cosine_betas, ddim_sample, q_sample
+
+TINY_OFFICIAL = DenoiserConfig(latent_dim=64, ff_size=128, num_layers=2, num_heads=4, dropout=0.0, text_dim=768)
+
+
+@pytest.fixture
+def official_tiny(reference):
+    ref = reference("denoiser")
+    state = {k[len("param/"):]: torch.from_numpy(ref[k]) for k in ref.files if k.startswith("param/")}
+    model = InterDenoiser(TINY_OFFICIAL).eval()
+    load_official_denoiser(model, state)
+    return model, ref
+
+
+def test_denoiser_matches_official(official_tiny):
+    model, ref = official_tiny
+    with torch.no_grad():
+        args = [torch.from_numpy(ref[k]) for k in ("x", "timesteps", "cond")]
+        out = model(*args, torch.from_numpy(ref["mask"]))
+        out_none = model(*args)
+    np.testing.assert_allclose(out.numpy(), ref["out"], atol=1e-5)
+    np.testing.assert_allclose(out_none.numpy(), ref["out_mask_none"], atol=1e-5)
+
+
+def test_official_prefixes_and_mismatches(official_tiny):
+    model, ref = official_tiny
+    state = {"model.decoder.net." + k[len("param/"):]: torch.from_numpy(ref[k]) for k in ref.files if k.startswith("param/")}
+    state["model.token_embedding.weight"] = torch.zeros(3, 768)  # CLIP keys are not the denoiser's
+    load_official_denoiser(InterDenoiser(TINY_OFFICIAL), state)
+    with pytest.raises(IntergenPhysError, match="missing"):
+        load_official_denoiser(InterDenoiser(TINY_OFFICIAL), {"motion_embed.weight": torch.zeros(64, 262)})
+    wide = {k: v for k, v in state.items()}
+    with pytest.raises(IntergenPhysError, match="shape"):
+        load_official_denoiser(InterDenoiser(preset("tiny", text_dim=384, num_heads=4)), wide)
+
+
+def test_schedule_matches_official(reference):
+    ref = reference("schedule")
+    np.testing.assert_allclose(cosine_betas(), ref["betas"], rtol=0, atol=1e-15)
+    full, ddim = Schedule.build(), Schedule.build(50)
+    np.testing.assert_allclose(full.alphas_cumprod, ref["alphas_cumprod"], atol=1e-15)
+    np.testing.assert_allclose(full.posterior_variance, ref["posterior_variance"], atol=1e-15)
+    np.testing.assert_array_equal(ddim.timesteps, ref["respaced_timesteps"])
+    np.testing.assert_allclose(ddim.betas, ref["respaced_betas"], atol=1e-15)
+    np.testing.assert_allclose(ddim.alphas_cumprod_prev, ref["respaced_alphas_cumprod_prev"], atol=1e-15)
+    np.testing.assert_allclose(ddim.posterior_variance, ref["respaced_posterior_variance"], atol=1e-15)
+
+
+def test_ddim_cfg_matches_official(official_tiny, reference):
+    model, _ = official_tiny
+    ref = reference("ddim")
+    seen = []
+    hook = lambda x0, step, t: (seen.append(t), x0)[1]  # noqa: E731
+    out = ddim_sample(model, torch.from_numpy(ref["cond"]), torch.from_numpy(ref["noise"]), steps=50,
+                      guidance=float(ref["cfg_scale"]), x0_hook=hook)
+    np.testing.assert_allclose(out.numpy(), ref["final"], atol=1e-4)
+    assert seen == ref["model_timesteps"].tolist()
+
+
+def test_inpaint_holds_known_values(official_tiny):
+    model, _ = official_tiny
+    noise = torch.randn(1, 10, 524, generator=torch.Generator().manual_seed(0))
+    known = torch.zeros_like(noise)
+    where = torch.zeros_like(noise)
+    where[..., :262] = 1.0  # hold person 1: person-to-person generation
+    out = ddim_sample(model, torch.zeros(1, 768), noise, steps=5, inpaint=(known, where))
+    assert torch.equal(out[..., :262], known[..., :262])
+
+
+def test_q_sample_and_presets():
+    x0 = torch.ones(2, 3, 4)
+    noise = torch.zeros_like(x0)
+    out = q_sample(x0, torch.tensor([0, 999]), noise)
+    assert out[0].mean() > 0.99 and out[1].abs().max() < 0.01
+    counts = {name: InterDenoiser(cfg).num_parameters() for name, cfg in PRESETS.items()}
+    assert counts["paper"] == 171_352_326  # the official denoiser's numel (CHECKPOINT_README)
+    assert counts["tiny"] < counts["small"] < counts["paper"]
+
+
+def test_bad_model_inputs():
+    model = InterDenoiser(preset("tiny"))
+    with pytest.raises(IntergenPhysError, match="text_dim"):
+        model(torch.zeros(1, 4, 524), torch.zeros(1, dtype=torch.long), torch.zeros(1, 768))
+    with pytest.raises(IntergenPhysError, match="524"):
+        model(torch.zeros(1, 4, 262), torch.zeros(1, dtype=torch.long), torch.zeros(1, 384))
+    with pytest.raises(IntergenPhysError, match="presets"):
+        preset("huge")
+
+
+def test_ablation_variants_run():
+    for overrides in ({"mutual": "concat"}, {"share_weights": False}):
+        model = InterDenoiser(preset("tiny", **overrides))
+        out = model(torch.randn(2, 6, 524), torch.tensor([1, 500]), torch.randn(2, 384), torch.ones(2, 6, 2))
+        assert out.shape == (2, 6, 524)
