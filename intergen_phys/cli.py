@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from intergen_phys.errors import IntergenPhysError
+from intergen_phys.formats.convert import KINDS
 
 EXIT_OK, EXIT_PARTIAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -88,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("convert", help="convert BVH / InterHuman / sampler output / clip into a clip or BVH")
     p.add_argument("inputs", nargs="+", help="input file(s): 1-2 BVH, an InterHuman person1 .npy, a .npy, a clip")
     p.add_argument("--out", required=True, help="OUT.npz (clip) or OUT.bvh (one SMPL-22 BVH per person)")
-    p.add_argument("--from", dest="kind", choices=["bvh", "interhuman", "sampler", "clip"], help="input kind")
+    p.add_argument("--from", dest="kind", choices=KINDS, help="input kind")
     p.add_argument("--text", help="description stored in the clip")
     p.add_argument("--fps", type=float, default=30.0, help="output frame rate for BVH input (default 30)")
     p.add_argument("--smooth", type=float, default=0.0, help="sampler input: Gaussian sigma in frames (official: 1)")
@@ -99,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("inspect", help="print a summary of clips (or any convertible input)")
     p.add_argument("clips", nargs="+")
-    p.add_argument("--from", dest="kind", choices=["bvh", "interhuman", "sampler", "clip"])
+    p.add_argument("--from", dest="kind", choices=KINDS)
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.set_defaults(func=_cmd_inspect)
 

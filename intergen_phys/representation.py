@@ -216,6 +216,18 @@ def local_rotations_6d(joints: np.ndarray) -> np.ndarray:
     return matrix_to_6d(local[:, 1:]).astype(np.float32)
 
 
+def joints_to_raw(joints: np.ndarray) -> np.ndarray:
+    """Y-up joints ``(T, 22, 3)`` -> raw InterHuman motion ``(T, 192)`` Z-up float32.
+
+    Positions through :func:`yup_to_raw`; the 21 local rotations by
+    :func:`local_rotations_6d` (inverse kinematics), so :func:`process_motion` reads it.
+    """
+    joints = np.asarray(joints, dtype=np.float32)
+    frames = joints.shape[0]
+    positions = yup_to_raw(joints).reshape(frames, -1)
+    return np.concatenate([positions, local_rotations_6d(joints).reshape(frames, -1)], axis=1)
+
+
 def joints_to_features(
     joints: np.ndarray,
     rotations: np.ndarray | None = None,

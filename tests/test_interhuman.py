@@ -5,13 +5,8 @@ from intergen_phys.data.interhuman import InterHumanDataset
 from intergen_phys.errors import DatasetError, FormatError
 from intergen_phys.formats.convert import interhuman_to_clip, load_any, sampler_to_clip
 from intergen_phys.formats.interhuman import load_raw_motion, save_raw_motion
-from intergen_phys.representation import local_rotations_6d, process_pair, yup_to_raw
+from intergen_phys.representation import joints_to_raw, process_pair
 from intergen_phys.synthetic import example_pair
-
-
-def _raw(joints):
-    pos = yup_to_raw(joints.astype(np.float32)).reshape(len(joints), -1)
-    return np.concatenate([pos, local_rotations_6d(joints).reshape(len(joints), -1)], axis=1)
 
 
 @pytest.fixture
@@ -21,8 +16,8 @@ def interhuman_root(tmp_path):
     ids = ["1", "2", "3"]
     for k, name in enumerate(ids):
         clip = example_pair(40 + 10 * k)
-        save_raw_motion(root / "motions_processed" / "person1" / f"{name}.npy", _raw(clip.joints[0]))
-        save_raw_motion(root / "motions_processed" / "person2" / f"{name}.npy", _raw(clip.joints[1]))
+        save_raw_motion(root / "motions_processed" / "person1" / f"{name}.npy", joints_to_raw(clip.joints[0]))
+        save_raw_motion(root / "motions_processed" / "person2" / f"{name}.npy", joints_to_raw(clip.joints[1]))
         (root / "annots").mkdir(exist_ok=True)
         (root / "annots" / f"{name}.txt").write_text("the left one waves\nthey meet\n")
     (root / "split").mkdir()

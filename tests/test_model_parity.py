@@ -37,9 +37,8 @@ def test_official_prefixes_and_mismatches(official_tiny):
     load_official_denoiser(InterDenoiser(TINY_OFFICIAL), state)
     with pytest.raises(IntergenPhysError, match="missing"):
         load_official_denoiser(InterDenoiser(TINY_OFFICIAL), {"motion_embed.weight": torch.zeros(64, 262)})
-    wide = {k: v for k, v in state.items()}
     with pytest.raises(IntergenPhysError, match="shape"):
-        load_official_denoiser(InterDenoiser(preset("tiny", text_dim=384, num_heads=4)), wide)
+        load_official_denoiser(InterDenoiser(preset("tiny", text_dim=384, num_heads=4)), state)
 
 
 def test_schedule_matches_official(reference):

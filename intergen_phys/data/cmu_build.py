@@ -31,7 +31,7 @@ from intergen_phys.errors import DatasetError, IntergenPhysError
 from intergen_phys.fileio import atomic_write_text
 from intergen_phys.formats.convert import bvh_to_clip
 from intergen_phys.formats.interhuman import save_raw_motion
-from intergen_phys.representation import local_rotations_6d, yup_to_raw
+from intergen_phys.representation import joints_to_raw
 
 MIN_PELVIS_DISTANCE_M = 0.8
 MIN_JOINT_DISTANCE_M = 0.3
@@ -62,12 +62,6 @@ def read_index(path: Path) -> dict[str, str]:
 def clean_description(text: str) -> str:
     """Drop CMU's "(2 subjects - subject A)" notes and stray whitespace."""
     return re.sub(r"\s*\(2 subjects - subject [AB]\)", "", text).strip().rstrip(",")
-
-
-def _raw(joints_yup: np.ndarray) -> np.ndarray:
-    """One person's joints (T, 22, 3) Y-up -> raw InterHuman (T, 192) Z-up with IK rotations."""
-    positions = yup_to_raw(joints_yup.astype(np.float32)).reshape(joints_yup.shape[0], -1)
-    return np.concatenate([positions, local_rotations_6d(joints_yup).reshape(joints_yup.shape[0], -1)], axis=1)
 
 
 def _yaw_matrix(theta: float) -> np.ndarray:
@@ -109,8 +103,8 @@ def build_cmu(
     real: list[str] = []
 
     def write_item(item_id: str, j1: np.ndarray, j2: np.ndarray, texts: list[str], info: dict) -> None:
-        save_raw_motion(out / "motions_processed" / "person1" / f"{item_id}.npy", _raw(j1))
-        save_raw_motion(out / "motions_processed" / "person2" / f"{item_id}.npy", _raw(j2))
+        save_raw_motion(out / "motions_processed" / "person1" / f"{item_id}.npy", joints_to_raw(j1))
+        save_raw_motion(out / "motions_processed" / "person2" / f"{item_id}.npy", joints_to_raw(j2))
         atomic_write_text(out / "annots" / f"{item_id}.txt", "\n".join(texts) + "\n")
         sources[item_id] = info
 

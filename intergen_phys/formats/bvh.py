@@ -61,9 +61,12 @@ class Bvh:
         """Joint positions ``(F, J, 3)`` in file units by forward kinematics."""
         return self.forward_kinematics()[0]
 
-    def end_site_positions(self) -> dict[str, np.ndarray]:
-        """Positions ``(F, 3)`` of each joint's End Site, keyed by the joint's name."""
-        pos, rot = self.forward_kinematics()
+    def end_site_positions(self, pos: np.ndarray, rot: np.ndarray) -> dict[str, np.ndarray]:
+        """Positions ``(F, 3)`` of each joint's End Site, keyed by the joint's name.
+
+        ``pos``/``rot`` are the output of :meth:`forward_kinematics` (passed in so one
+        FK pass serves both joints and End Sites).
+        """
         return {
             j.name: pos[:, k] + rot[:, k] @ j.end_site for k, j in enumerate(self.joints) if j.end_site is not None
         }

@@ -128,8 +128,9 @@ def cmu_to_smpl22(bvh: Bvh) -> np.ndarray:
     profile = detect_profile(bvh)
     if profile is None:
         raise FormatError("not a CMU skeleton (cmu31, asf31 or daz joint names)", bvh.source)
-    positions = bvh.global_positions() * profile.unit_to_m
-    ends = {k: v * profile.unit_to_m for k, v in bvh.end_site_positions().items()}
+    fk_pos, fk_rot = bvh.forward_kinematics()
+    positions = fk_pos * profile.unit_to_m
+    ends = {k: v * profile.unit_to_m for k, v in bvh.end_site_positions(fk_pos, fk_rot).items()}
     lookup = {name: positions[:, k] for k, name in enumerate(bvh.names)}
     if profile is DAZ:
         lookup["thighs_mid"] = 0.5 * (lookup["lThigh"] + lookup["rThigh"])
