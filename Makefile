@@ -22,7 +22,8 @@ test: $(STAMP)
 	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q
 
 test-slow: $(STAMP)
-	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q -m slow
+	# pytest exits 5 when no test carries the marker yet; that is not a failure.
+	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q -m slow || [ $$? -eq 5 ]
 
 clean:
 	rm -rf out .pytest_cache
