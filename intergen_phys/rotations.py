@@ -45,13 +45,21 @@ def qrot(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (vt + 2 * (qt[..., :1] * uv + uuv)).numpy()
 
 
+def qbetween_torch(v0: torch.Tensor, v1: torch.Tensor) -> torch.Tensor:
+    """Unit quaternion ``(w, x, y, z)`` rotating direction ``v0`` onto ``v1`` (``(..., 3)`` tensors).
+
+    Differentiable (the training losses use it). The official code calls ``torch.cross``
+    without ``dim``, which picks the first axis of size 3; this always uses the last axis.
+    """
+    v = torch.cross(v0, v1, dim=-1)
+    w = torch.sqrt((v0**2).sum(-1, keepdim=True) * (v1**2).sum(-1, keepdim=True)) + (v0 * v1).sum(-1, keepdim=True)
+    q = torch.cat([w, v], dim=-1)
+    return q / torch.linalg.norm(q, dim=-1, keepdim=True)
+
+
 def qbetween(v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
     """Unit quaternion rotating direction ``v0`` onto ``v1`` (both ``(..., 3)``), float32."""
-    a, b = _t32(v0), _t32(v1)
-    v = torch.cross(a, b, dim=-1)
-    w = torch.sqrt((a**2).sum(-1, keepdim=True) * (b**2).sum(-1, keepdim=True)) + (a * b).sum(-1, keepdim=True)
-    q = torch.cat([w, v], dim=-1)
-    return (q / torch.linalg.norm(q, dim=-1, keepdim=True)).numpy()
+    return qbetween_torch(_t32(v0), _t32(v1)).numpy()
 
 
 def matrix_to_6d(matrix: np.ndarray) -> np.ndarray:

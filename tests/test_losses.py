@@ -1,0 +1,101 @@
+"""Loss parity with the official reference (losses.npz) and the fixed mode's corrections."""
+
+import numpy as np
+import pytest
+import torch
+
+from intergen_phys.model.denoiser import DenoiserConfig, InterDenoiser, load_official_denoiser
+from intergen_phys.model.losses import official_losses
+
+TERMS = ["VEL_A", "BL_A", "FC_A", "A", "VEL_B", "BL_B", "FC_B", "B", "simple", "DM", "JA", "RO", "total"]
+
+
+@pytest.fixture
+def case(reference):
+    ref = reference("losses")
+    norm = reference("normalizer")
+    return ref, norm["mean"], norm["std"]
+
+
+@pytest.mark.parametrize("cfg", ["cfgA", "cfgB"])
+def test_official_mode_matches_reference(case, cfg):
+    ref, mean, std = case
+    got = official_losses(torch.from_numpy(ref["prediction"]), torch.from_numpy(ref["target"]),
+                          torch.from_numpy(ref["mask"]), torch.from_numpy(ref[f"{cfg}/t"]), mean, std,
+                          t_bar=int(ref["t_bar"]), mode="official")
+    for name in TERMS + ["inter_total"]:
+        want = float(ref[f"{cfg}/loss/{name}"])
+        rtol = 1e-4 if name == "RO" else 1e-5
+        assert float(got[name]) == pytest.approx(want, rel=rtol), name
+
+
+def test_full_training_path_matches_reference(case, reference):
+    """Network on x_t = q_sample(target, noise, t), losses on its output (the official training step)."""
+    ref, mean, std = case
+    den = reference("denoiser")
+    model = InterDenoiser(DenoiserConfig(latent_dim=64, ff_size=128, num_layers=2, num_heads=4, dropout=0.0,
+                                         text_dim=768)).eval()
+    load_official_denoiser(model, {k[6:]: torch.from_numpy(den[k]) for k in den.files if k.startswith("param/")})
+    from intergen_phys.model.diffusion import Schedule, q_sample
+    target = torch.from_numpy(ref["target"])
+    b, t = target.shape[:2]
+    x_t = q_sample(target.reshape(b, t, -1), torch.from_numpy(ref["full/t"]), torch.from_numpy(ref["full/noise"]))
+    np.testing.assert_allclose(x_t.numpy(), ref["full/x_t"], atol=1e-6)
+    with torch.no_grad():
+        out = model(x_t, torch.from_numpy(ref["full/t"]), torch.from_numpy(ref["full/cond"]),
+                    torch.from_numpy(ref["mask"]))
+    np.testing.assert_allclose(out.numpy(), ref["full/model_output"], atol=1e-5)
+    got = official_losses(out.reshape(b, t, 2, 262), target, torch.from_numpy(ref["mask"]),
+                          torch.from_numpy(ref["full/t"]), mean, std, mode="official")
+    for name in TERMS:
+        rtol = 1e-4 if name == "RO" else 1e-4
+        assert float(got[name]) == pytest.approx(float(ref[f"full/loss/{name}"]), rel=rtol), name
+
+
+def test_fixed_mode_corrects_the_quirks(case):
+    ref, mean, std = case
+    args = [torch.from_numpy(ref[k]) for k in ("prediction", "target", "mask")]
+    late = torch.tensor([900, 900])  # both samples beyond t_bar
+    fixed = official_losses(*args, late, mean, std, mode="fixed")
+    official = official_losses(*args, late, mean, std, mode="official")
+    for name in ["RO", "DM", "JA", "A", "B"]:
+        assert float(fixed[name]) == 0.0, name
+    assert float(fixed["simple"]) == pytest.approx(float(official["simple"]))
+    # With one sample inside t_bar, the official RO still averages over both samples.
+    mixed = official_losses(*args, torch.tensor([100, 900]), mean, std, mode="official")
+    both = official_losses(*args, torch.tensor([100, 100]), mean, std, mode="official")
+    assert float(mixed["RO"]) == pytest.approx(float(both["RO"]), rel=1e-5)
+    fixed_first = official_losses(*args, torch.tensor([100, 900]), mean, std, mode="fixed")
+    only_first = official_losses(args[0][:1], args[1][:1], args[2][:1], torch.tensor([100]), mean, std, mode="fixed")
+    assert float(fixed_first["RO"]) == pytest.approx(float(only_first["RO"]), rel=1e-5)
+    # Padding leak: a prediction exact on the valid frames but wrong in the padding. The official
+    # velocity and foot terms count the step into the first padded frame; the fixed ones do not.
+    pred, tgt, mask = (a.clone() for a in args)
+    pred[0, :30] = tgt[0, :30]
+    pred[1] = tgt[1]
+    t = torch.tensor([100, 100])
+    assert float(official_losses(pred, tgt, mask, t, mean, std, mode="official")["VEL_A"]) > 0
+    assert float(official_losses(pred, tgt, mask, t, mean, std, mode="fixed")["VEL_A"]) == 0
+    # Person B's own mask: padding B beyond frame 20 hides its errors there in fixed mode only.
+    pred, mask = tgt.clone(), mask.clone()
+    pred[1, 20:, 1] += 0.5
+    mask[1, 20:, 1] = 0
+    assert float(official_losses(pred, tgt, mask, t, mean, std, mode="official")["BL_B"]) > 0
+    assert float(official_losses(pred, tgt, mask, t, mean, std, mode="fixed")["BL_B"]) == 0
+
+
+def test_perfect_prediction_has_zero_geometric_loss(case):
+    ref, mean, std = case
+    target = torch.from_numpy(ref["target"])
+    got = official_losses(target, target, torch.from_numpy(ref["mask"]), torch.tensor([0, 0]), mean, std)
+    for name in ["simple", "DM", "RO", "VEL_A", "BL_A", "VEL_B", "BL_B"]:
+        assert float(got[name]) == pytest.approx(0.0, abs=1e-10), name
+
+
+def test_loss_shapes_are_checked(case):
+    _, mean, std = case
+    with pytest.raises(ValueError, match=r"\(B, T, 2, 262\)"):
+        official_losses(torch.zeros(1, 4, 262), torch.zeros(1, 4, 262), torch.ones(1, 4, 2), torch.zeros(1), mean, std)
+    with pytest.raises(ValueError, match="mode"):
+        official_losses(torch.zeros(1, 4, 2, 262), torch.zeros(1, 4, 2, 262), torch.ones(1, 4, 2), torch.zeros(1),
+                        mean, std, mode="paper")
