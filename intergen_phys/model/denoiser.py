@@ -208,6 +208,17 @@ class InterDenoiser(nn.Module):
             in_a, in_b = x_a, x_b
         emb_a = net_a.embed_timestep(timesteps) + net_a.text_embed(cond)
         emb_b = emb_a if net_b is net_a else net_b.embed_timestep(timesteps) + net_b.text_embed(cond)
+        if net_b is net_a:
+            # Shared weights: both persons go through each block in one batched call,
+            # person A's rows attending to B's previous state and B's to A's.
+            b = x.shape[0]
+            h = net_a.sequence_pos_encoder(net_a.motion_embed(torch.cat([in_a, in_b])))
+            emb = torch.cat([emb_a, emb_a])
+            kpm = None if key_padding_mask is None else torch.cat([key_padding_mask, key_padding_mask])
+            for block in net_a.blocks:
+                h = block(h, torch.cat([h[b:], h[:b]]), emb, kpm)
+            out = net_a.out.linear(h)
+            return torch.cat([out[:b], out[b:]], dim=-1)
         h_a = net_a.sequence_pos_encoder(net_a.motion_embed(in_a))
         h_b = net_b.sequence_pos_encoder(net_b.motion_embed(in_b))
         for block_a, block_b in zip(net_a.blocks, net_b.blocks):

@@ -1,0 +1,83 @@
+"""Checkpoints: the official Lightning layout (tiny shapes) and the project's own format."""
+
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from intergen_phys.model.checkpoint import CheckpointError, load_any, save_checkpoint
+from intergen_phys.model.denoiser import preset
+from intergen_phys.normalizer import Normalizer
+from official_layout import TINY, official_checkpoint, random_clip_model, random_denoiser
+
+
+def _inputs(text_dim, b=2, t=12):
+    g = torch.Generator().manual_seed(0)
+    return (torch.randn(b, t, 524, generator=g), torch.tensor([5, 700]), torch.randn(b, text_dim, generator=g))
+
+
+def test_official_layout_loads_denoiser_and_clip(tmp_path):
+    den, clip = random_denoiser(), random_clip_model()
+    path = tmp_path / "intergen.ckpt"
+    official_checkpoint(path, den, clip)
+    loaded = load_any(path)
+    assert loaded.text_encoder == "clip" and loaded.config.latent_dim == TINY.latent_dim
+    assert loaded.config.num_layers == TINY.num_layers and loaded.text_dim == TINY.text_dim
+    x, t, cond = _inputs(TINY.text_dim)
+    with torch.no_grad():
+        assert torch.equal(loaded.model(x, t, cond), den(x, t, cond))
+    assert set(loaded.clip_state) == set(clip.state_dict())
+
+
+def test_official_layout_with_stray_keys_is_refused(tmp_path):
+    den, clip = random_denoiser(), random_clip_model()
+    path = tmp_path / "intergen.ckpt"
+    official_checkpoint(path, den, clip)
+    data = torch.load(path, weights_only=False)
+    data["state_dict"]["model.decoder.extra.weight"] = torch.zeros(1)
+    torch.save(data, path)
+    with pytest.raises(CheckpointError, match="neither the denoiser"):
+        load_any(path)
+
+
+def test_project_checkpoint_round_trip(tmp_path):
+    model = random_denoiser()
+    norm = Normalizer(np.zeros(262), np.ones(262))
+    path = tmp_path / "m.pt"
+    save_checkpoint(path, model, "tiny", norm, info={"steps": 3})
+    loaded = load_any(path)
+    x, t, cond = _inputs(TINY.text_dim)
+    with torch.no_grad():
+        assert torch.equal(loaded.model(x, t, cond), model(x, t, cond))
+    assert loaded.text_encoder == "tiny" and loaded.info == {"steps": 3}
+    half = tmp_path / "h.pt"
+    save_checkpoint(half, model, "tiny", norm, weights_dtype=torch.float16)
+    assert half.stat().st_size < 0.6 * path.stat().st_size
+    with torch.no_grad():
+        assert torch.allclose(load_any(half).model(x, t, cond), model(x, t, cond), atol=1e-2)
+
+
+def test_bad_checkpoints_give_one_line_errors(tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        load_any(tmp_path / "absent.ckpt")
+    corrupt = tmp_path / "corrupt.ckpt"
+    corrupt.write_bytes(b"\x00not a checkpoint")
+    with pytest.raises(CheckpointError, match="corrupt.ckpt"):
+        load_any(corrupt)
+    evil = tmp_path / "evil.ckpt"
+    torch.save({"state_dict": {}, "x": os.system}, evil)  # a reference to code, not data
+    with pytest.raises(CheckpointError, match="refused"):
+        load_any(evil)
+    other = tmp_path / "other.ckpt"
+    torch.save({"weights": torch.zeros(2)}, other)
+    with pytest.raises(CheckpointError, match="not an intergen-phys checkpoint"):
+        load_any(other)
+    mismatched = tmp_path / "mismatched.pt"
+    model = random_denoiser()
+    save_checkpoint(mismatched, model, "tiny", Normalizer(np.zeros(262), np.ones(262)))
+    data = torch.load(mismatched, weights_only=True)
+    data["config"] = preset("tiny").to_dict()
+    torch.save(data, mismatched)
+    with pytest.raises(CheckpointError, match="do not match the config"):
+        load_any(mismatched)
