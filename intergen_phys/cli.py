@@ -82,6 +82,64 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _normalizer_from_args(args: argparse.Namespace):
+    if bool(args.mean) != bool(args.std):
+        raise IntergenPhysError("--mean and --std go together")
+    if not args.mean:
+        return None
+    from intergen_phys.normalizer import Normalizer
+
+    return Normalizer.load_official(args.mean, args.std)
+
+
+def _slug(text: str, limit: int = 40) -> str:
+    import re
+
+    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:limit] or "prompt"
+
+
+def _cmd_sample(args: argparse.Namespace) -> int:
+    import torch
+
+    from intergen_phys.sample import Sampler, read_prompts_file
+
+    prompts = list(args.prompts)
+    if args.batch_file:
+        prompts += read_prompts_file(args.batch_file)
+    if not prompts:
+        raise IntergenPhysError("give a prompt or --batch-file")
+    out = Path(args.out)
+    single_file = out.suffix == ".npz"
+    if single_file and len(prompts) > 1:
+        raise IntergenPhysError(f"{len(prompts)} prompts need a folder for --out, not a .npz file", out)
+    dtype = torch.bfloat16 if args.bf16 else torch.float32
+    sampler = Sampler.from_checkpoint(args.checkpoint, _normalizer_from_args(args), dtype=dtype)
+    clips = sampler.sample(prompts, frames=args.frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
+                           batch_size=args.batch_size, progress=True)
+    for i, clip in enumerate(clips):
+        path = out if single_file else out / f"{i:03d}_{_slug(clip.text)}.npz"
+        clip.save(path)
+        print(f"{path}  ({clip.num_frames} frames, {clip.meta['seconds']:.1f} s) {clip.text!r}")
+    return EXIT_OK
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from intergen_phys.train import TrainOptions, Trainer
+
+    overrides = {}
+    if args.text_encoder == "tiny" or args.text_dim:
+        overrides["text_dim"] = args.text_dim or 384
+    options = TrainOptions(data=args.data, out=args.out, config=args.config, text_encoder=args.text_encoder,
+                           steps=args.steps, batch_size=args.batch_size, lr=args.lr, warmup_steps=args.warmup,
+                           max_length=args.max_length, save_every=args.save_every, seed=args.seed,
+                           loss_mode=args.loss_mode, overrides=overrides)
+    result = Trainer(options).run(resume=args.resume, stop_after=args.stop_after)
+    if result["last_losses"]:
+        print(f"{result['steps']} steps in {result['seconds']:.1f} s; last total loss "
+              f"{result['last_losses']['total']:.4f}; checkpoints in {args.out}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="intergen-phys", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -112,6 +170,39 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--partners", type=int, default=2, help="composed partners per single trial (default 2)")
     q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=_cmd_build_cmu)
+
+    p = sub.add_parser("sample", help="generate two-person clips from text")
+    p.add_argument("prompts", nargs="*", help="text prompt(s)")
+    p.add_argument("--checkpoint", help="project checkpoint or official intergen.ckpt (default: the shipped demo)")
+    p.add_argument("--out", required=True, help="OUT.npz for one prompt, or a folder")
+    p.add_argument("--batch-file", help="a text file with one prompt per line")
+    p.add_argument("--frames", type=int, default=210, help="frames at 30 fps (default 210 = 7 s)")
+    p.add_argument("--seed", type=int, default=0, help="prompt i uses seed+i (default 0)")
+    p.add_argument("--steps", type=int, default=50, help="DDIM steps (default 50)")
+    p.add_argument("--guidance", type=float, default=3.5, help="classifier-free guidance scale (default 3.5)")
+    p.add_argument("--batch-size", type=int, default=8, help="prompts per network call (default 8)")
+    p.add_argument("--bf16", action="store_true", help="run the network in bfloat16")
+    p.add_argument("--mean", help="official checkpoint: global_mean.npy")
+    p.add_argument("--std", help="official checkpoint: global_std.npy")
+    p.set_defaults(func=_cmd_sample)
+
+    p = sub.add_parser("train", help="train the denoiser on an InterHuman-layout folder (torchrun for DDP)")
+    p.add_argument("--data", required=True, help="InterHuman layout folder (e.g. from `data build-cmu`)")
+    p.add_argument("--out", required=True, help="run folder: last.pt, model.pt, log.jsonl")
+    p.add_argument("--config", default="small", help="preset: paper, small, tiny (default small)")
+    p.add_argument("--text-encoder", default="minilm", choices=["minilm", "tiny"], help="default minilm")
+    p.add_argument("--text-dim", type=int, help="override the preset's text width (tiny encoder)")
+    p.add_argument("--steps", type=int, default=1000)
+    p.add_argument("--batch-size", type=int, default=16, help="global batch, split across processes")
+    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--warmup", type=int, default=100, help="linear warm-up steps")
+    p.add_argument("--max-length", type=int, default=120, help="window length in frames (default 120)")
+    p.add_argument("--save-every", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--loss-mode", default="fixed", choices=["fixed", "official"])
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
+    p.add_argument("--stop-after", type=int, help="stop (with a checkpoint) after this many steps in total")
+    p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("demo", help="the main job on the built-in example")
     p.add_argument("--out", default="out/demo")

@@ -45,16 +45,19 @@ def qrot(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (vt + 2 * (qt[..., :1] * uv + uuv)).numpy()
 
 
-def qbetween_torch(v0: torch.Tensor, v1: torch.Tensor) -> torch.Tensor:
+def qbetween_torch(v0: torch.Tensor, v1: torch.Tensor, eps: float = 0.0) -> torch.Tensor:
     """Unit quaternion ``(w, x, y, z)`` rotating direction ``v0`` onto ``v1`` (``(..., 3)`` tensors).
 
     Differentiable (the training losses use it). The official code calls ``torch.cross``
     without ``dim``, which picks the first axis of size 3; this always uses the last axis.
+    For exactly opposite directions the quaternion is undefined (0/0 = NaN, as the official
+    code gives); ``eps > 0`` clamps the norm so that case yields the zero quaternion instead.
     """
     v = torch.cross(v0, v1, dim=-1)
     w = torch.sqrt((v0**2).sum(-1, keepdim=True) * (v1**2).sum(-1, keepdim=True)) + (v0 * v1).sum(-1, keepdim=True)
     q = torch.cat([w, v], dim=-1)
-    return q / torch.linalg.norm(q, dim=-1, keepdim=True)
+    norm = torch.linalg.norm(q, dim=-1, keepdim=True)
+    return q / (norm.clamp_min(eps) if eps > 0 else norm)
 
 
 def qbetween(v0: np.ndarray, v1: np.ndarray) -> np.ndarray:

@@ -7,6 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from intergen_phys.formats.interhuman import save_raw_motion
+from intergen_phys.representation import joints_to_raw
+from intergen_phys.synthetic import example_pair
+
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 REFERENCE = SHARED / "reference" / "intergen"
 CMU = SHARED / "data" / "cmu"
@@ -31,3 +35,20 @@ def reference():
 @pytest.fixture
 def cmu_dir() -> Path:
     return _need(CMU)
+
+
+@pytest.fixture
+def interhuman_root(tmp_path):
+    """A small InterHuman folder made from the synthetic example."""
+    root = tmp_path / "ih"
+    ids = ["1", "2", "3"]
+    for k, name in enumerate(ids):
+        clip = example_pair(40 + 10 * k)
+        save_raw_motion(root / "motions_processed" / "person1" / f"{name}.npy", joints_to_raw(clip.joints[0]))
+        save_raw_motion(root / "motions_processed" / "person2" / f"{name}.npy", joints_to_raw(clip.joints[1]))
+        (root / "annots").mkdir(exist_ok=True)
+        (root / "annots" / f"{name}.txt").write_text("the left one waves\nthey meet\n")
+    (root / "split").mkdir()
+    (root / "split" / "train.txt").write_text("1\n2\n3\n4\n")
+    (root / "ignore_list.txt").write_text("3\n")
+    return root

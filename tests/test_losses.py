@@ -99,3 +99,17 @@ def test_loss_shapes_are_checked(case):
     with pytest.raises(ValueError, match="mode"):
         official_losses(torch.zeros(1, 4, 2, 262), torch.zeros(1, 4, 2, 262), torch.ones(1, 4, 2), torch.zeros(1),
                         mean, std, mode="paper")
+
+
+def test_fixed_mode_survives_persons_facing_exactly_opposite(case):
+    """Two persons facing exactly opposite ways: the official RO is NaN, the fixed one is finite."""
+    ref, mean, std = case
+    target = torch.from_numpy(ref["target"]).clone()
+    metres = target * torch.from_numpy(std) + torch.from_numpy(mean)
+    joints = metres[..., :66].reshape(2, 40, 2, 22, 3)
+    joints[:, :, 1] = joints[:, :, 0] * torch.tensor([-1.0, 1.0, -1.0])  # person 2 = person 1 turned 180 deg
+    metres[..., :66] = joints.reshape(2, 40, 2, 66)
+    target = (metres - torch.from_numpy(mean)) / torch.from_numpy(std)
+    args = (target + 0.01, target, torch.from_numpy(ref["mask"]), torch.tensor([100, 100]), mean, std)
+    assert torch.isnan(official_losses(*args, mode="official")["RO"])
+    assert torch.isfinite(official_losses(*args, mode="fixed")["total"])

@@ -30,7 +30,9 @@ Two modes:
   detected on the prediction; person B's terms use person A's frame mask.
 * ``mode="fixed"`` (the default) corrects them: RO is reduced per sample and then masked by
   timestep like every other term; velocity/foot steps count only when both frames are valid;
-  contact is detected on the target; B uses its own mask.
+  contact is detected on the target; B uses its own mask; and the relative rotation of two
+  persons facing exactly opposite ways, or of degenerate hips in padded frames (undefined,
+  NaN in the official code, which then poisons the whole loss and its gradient) is finite.
 """
 
 from __future__ import annotations
@@ -79,14 +81,21 @@ def _masked(per_frame: torch.Tensor, frame_mask: torch.Tensor, sample_mask: torc
     return (per_sample * sample_mask).sum(0) / (sample_mask.sum(0) + _EPS)
 
 
-def _facing(joints: torch.Tensor) -> torch.Tensor:
-    """Unit facing direction (Y-up) of joints ``(..., 22, 3)``: up x (R_hip - L_hip)."""
-    across = joints[..., _HIPS[0], :] - joints[..., _HIPS[1], :]
-    across = across / across.norm(dim=-1, keepdim=True)
+def _unit(v: torch.Tensor, eps: float) -> torch.Tensor:
+    norm = v.norm(dim=-1, keepdim=True)
+    return v / (norm.clamp_min(eps) if eps > 0 else norm)
+
+
+def _facing(joints: torch.Tensor, eps: float = 0.0) -> torch.Tensor:
+    """Unit facing direction (Y-up) of joints ``(..., 22, 3)``: up x (R_hip - L_hip).
+
+    ``eps > 0`` clamps the norms, so degenerate hips (coincident, or on a vertical line)
+    give a zero vector instead of NaN.
+    """
+    across = _unit(joints[..., _HIPS[0], :] - joints[..., _HIPS[1], :], eps)
     up = torch.zeros_like(across)
     up[..., 1] = 1
-    forward = torch.cross(up, across, dim=-1)
-    return forward / forward.norm(dim=-1, keepdim=True)
+    return _unit(torch.cross(up, across, dim=-1), eps)
 
 
 def _pair_distances(joints: torch.Tensor) -> torch.Tensor:
@@ -180,8 +189,9 @@ def official_losses(prediction: torch.Tensor, target: torch.Tensor, mask: torch.
     sel = (d_tgt < weights.ja_threshold_m).to(d_pred.dtype)
     ja_frame = (sel * d_pred**2).sum(-1) / (sel.sum(-1) + _EPS)
 
-    q_pred = qbetween_torch(_facing(joints_p[:, :, 0]), _facing(joints_p[:, :, 1]))[..., [0, 2]]
-    q_tgt = qbetween_torch(_facing(joints_t[:, :, 0]), _facing(joints_t[:, :, 1]))[..., [0, 2]]
+    eps = 0.0 if official else 1e-8
+    q_pred = qbetween_torch(_facing(joints_p[:, :, 0], eps), _facing(joints_p[:, :, 1], eps), eps)[..., [0, 2]]
+    q_tgt = qbetween_torch(_facing(joints_t[:, :, 0], eps), _facing(joints_t[:, :, 1], eps), eps)[..., [0, 2]]
     ro_frame = ((q_pred - q_tgt) ** 2).mean(-1)
     if official:
         ro_all = (ro_frame * pair_mask).sum() / (pair_mask.sum() + _EPS)
