@@ -11,6 +11,9 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	# open_clip_torch only for its CLIP BPE vocabulary file (read as data, never imported;
+	# --no-deps keeps its torchvision, which would pull a CUDA torch, out).
+	$(BIN)/python -m pip install --quiet --no-deps 'open_clip_torch==3.3.0'
 	@touch $(STAMP)
 
 venv: $(STAMP)

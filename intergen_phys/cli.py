@@ -1,7 +1,7 @@
 """The ``intergen-phys`` command line (also ``python -m intergen_phys``).
 
 Exit codes: 0 success, 1 some items of a batch failed (the rest were done), 2 bad input
-or usage (nothing written).
+or usage (nothing written), 3 the audit gate failed (an artifact rate rose above the baseline).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 from intergen_phys.errors import IntergenPhysError
 from intergen_phys.formats.convert import KINDS
 
-EXIT_OK, EXIT_PARTIAL, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_PARTIAL, EXIT_BAD_INPUT, EXIT_GATE = 0, 1, 2, 3
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
@@ -140,6 +140,57 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_audit(args: argparse.Namespace) -> int:
+    from intergen_phys.audit import gate, parse_shard, run_audit, write_report
+
+    shard = parse_shard(args.shard)
+    if args.workers < 1:
+        raise IntergenPhysError(f"--workers must be >= 1, got {args.workers}")
+    out = Path(args.out)
+    report = run_audit(args.paths, workers=args.workers, shard=shard, plot_dir=out / "plots" if args.plots else None)
+    for name, reason in report["bad"].items():
+        print(f"bad item {name}: {reason}", file=sys.stderr)
+    if not report["clips"]:
+        raise IntergenPhysError("nothing could be audited")
+    failures = gate(report, args.gate, args.gate_tolerance) if args.gate else []
+    report["gate"] = {"baseline": args.gate, "failures": failures} if args.gate else None
+    files = write_report(report, out)
+    rates = report["summary"]["artifact_rates"]
+    print(f"audited {len(report['clips'])} clips ({len(report['bad'])} bad): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in rates.items()))
+    for path in files:
+        print(f"  {path}")
+    for failure in failures:
+        print(f"gate failed: {failure}", file=sys.stderr)
+    if failures:
+        return EXIT_GATE
+    return EXIT_PARTIAL if report["bad"] else EXIT_OK
+
+
+def _load_clip_arg(path: str):
+    from intergen_phys.formats.convert import load_any
+
+    return load_any([path])
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from intergen_phys.viz import render_clip
+
+    clip = _load_clip_arg(args.clip)
+    path, backend = render_clip(clip, args.out, width=args.width, height=args.height, fps=args.fps,
+                                backend=args.backend)
+    print(f"{path} ({backend})")
+    return EXIT_OK
+
+
+def _cmd_export_scene(args: argparse.Namespace) -> int:
+    from intergen_phys.viz import export_scene
+
+    path = export_scene(_load_clip_arg(args.clip), args.out)
+    print(f"{path}\nview it: python -m mujoco.viewer --mjcf {path}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="intergen-phys", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -203,6 +254,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
     p.add_argument("--stop-after", type=int, help="stop (with a checkpoint) after this many steps in total")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("audit", help="physics audit of clips, BVH pairs or InterHuman pairs")
+    p.add_argument("paths", nargs="+", help="clips (.npz), folders, BVH files (in pairs), InterHuman person1 .npy")
+    p.add_argument("--out", required=True, help="folder for report.json, report.csv, report.md (and plots/)")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    p.add_argument("--shard", help="K/N: audit the K-th of N interleaved shards (sorted by name)")
+    p.add_argument("--gate", help="baseline report.json: exit 3 when an artifact rate rises above it")
+    p.add_argument("--gate-tolerance", type=float, default=0.05, help="allowed rise of a rate (default 0.05)")
+    p.add_argument("--plots", action="store_true", help="write a PNG per clip to OUT/plots/")
+    p.set_defaults(func=_cmd_audit)
+
+    p = sub.add_parser("render", help="animate a clip (MuJoCo offscreen, matplotlib fallback)")
+    p.add_argument("clip", help="a clip or any single convertible input")
+    p.add_argument("--out", required=True, help="OUT.mp4 or OUT.gif")
+    p.add_argument("--width", type=int, default=480)
+    p.add_argument("--height", type=int, default=360)
+    p.add_argument("--fps", type=float, help="animation rate (default: the clip's; GIF at most 15)")
+    p.add_argument("--backend", choices=["auto", "mujoco", "matplotlib"], default="auto")
+    p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("export-scene", help="write the clip's MuJoCo scene with one keyframe per frame")
+    p.add_argument("clip")
+    p.add_argument("--out", required=True, help="folder; writes scene.xml")
+    p.set_defaults(func=_cmd_export_scene)
 
     p = sub.add_parser("demo", help="the main job on the built-in example")
     p.add_argument("--out", default="out/demo")

@@ -15,7 +15,7 @@ from scipy.ndimage import gaussian_filter1d
 from intergen_phys.errors import FormatError
 from intergen_phys.formats.bvh import read_bvh
 from intergen_phys.formats.clip import Clip, load_clip
-from intergen_phys.formats.cmu import cmu_to_smpl22, detect_profile, leading_rest_frames
+from intergen_phys.formats.cmu import cmu_to_smpl22, detect_profile, leading_rest_frames, level_floor, tpose_blend_frames
 from intergen_phys.formats.interhuman import FPS as INTERHUMAN_FPS
 from intergen_phys.formats.interhuman import load_annotation, load_raw_motion, pair_paths
 from intergen_phys.formats.smpl_bvh import is_smpl_skeleton, smpl_bvh_to_joints, write_smpl_bvh
@@ -30,9 +30,11 @@ DEFAULT_FPS = 30.0
 def bvh_to_clip(paths: list[str | Path], fps: float = DEFAULT_FPS, text: str | None = None) -> Clip:
     """One or two BVH files sharing one timeline -> a clip at ``fps``.
 
-    CMU files: the added T-pose first frame (and leading dropouts) are dropped, positions are mapped to SMPL-22
-    (:mod:`intergen_phys.formats.cmu`), resampled with an anti-aliasing filter, and one
-    vertical shift puts the lowest joint of both persons over the whole clip at y = 0 (the
+    CMU files: the added T-pose first frame (and leading dropouts), then the frames that blend
+    from it into the capture (1/15 s), are dropped, positions are mapped to SMPL-22
+    (:mod:`intergen_phys.formats.cmu`), resampled with an anti-aliasing filter, the tilt of the
+    capture floor (fitted to the planted toes, :func:`~intergen_phys.formats.cmu.level_floor`)
+    is rotated out, and one vertical shift puts the lowest joint of both persons over the whole clip at y = 0 (the
     InterHuman floor rule, shared so the persons stay in one world frame). SMPL-22 BVH
     files (this project's export) are read as they are.
     """
@@ -59,6 +61,8 @@ def bvh_to_clip(paths: list[str | Path], fps: float = DEFAULT_FPS, text: str | N
     if cmu[0]:
         # The pair shares a timeline: drop the same leading frames from both.
         skip = max(leading_rest_frames(b) for b in files)
+        if skip:  # and the frames that blend from the T-pose into the capture
+            skip += tpose_blend_frames(source_fps)
         people = [cmu_to_smpl22(b)[skip:] for b in files]
         if people[0].shape[0] < 2:
             raise FormatError("BVH has no motion frames after the T-pose frame", files[0].source)
@@ -67,10 +71,12 @@ def bvh_to_clip(paths: list[str | Path], fps: float = DEFAULT_FPS, text: str | N
     joints = np.stack(people)
     if round(source_fps, 3) != round(fps, 3):
         joints = resample_frames(joints, source_fps, fps, axis=1)
-    if cmu[0]:
-        joints[..., 1] -= joints[..., 1].min()
     meta = {"source": [str(p) for p in paths], "source_fps": round(source_fps, 4),
             "skeleton": profiles[0].name if cmu[0] else "smpl22"}
+    if cmu[0]:
+        joints, tilt = level_floor(joints, fps)
+        joints[..., 1] -= joints[..., 1].min()
+        meta["floor_tilt_removed_deg"] = round(tilt, 3)
     return Clip(joints=joints, fps=fps, text=text, meta=meta)
 
 

@@ -1,0 +1,230 @@
+"""Physical-plausibility metrics of a two-person clip, measured in the MuJoCo scene.
+
+One pass: size the scene to the clip, retarget, ``mj_kinematics`` + ``mj_collision`` per frame
+(:func:`.scene.run_poses`), then every metric below from MuJoCo's contacts and geom poses.
+Heights are above the floor plane z = 0 (the clip's y = 0). Names carry their units.
+
+Person-person (MuJoCo contacts between a geom of A and one of B):
+
+* ``penetration_max_m`` - deepest penetration (``-dist`` of contacts with ``dist < 0``) over the clip.
+* ``penetration_mean_m`` - mean over frames with penetration of that frame's deepest one.
+* ``penetration_frame_ratio`` - fraction of frames whose deepest penetration exceeds
+  ``penetration_tolerance_m`` (1 cm).
+* ``penetration_pairs`` - body pairs that penetrate deeper than the tolerance, with their depth.
+* ``contact_frame_ratio`` / ``contact_events`` - frames where the persons are within
+  ``contact_distance_m`` (2 cm, the geom margin) and the runs of such frames with the body pairs.
+* ``min_distance_m`` - smallest capsule-capsule distance between the persons over the clip
+  (per frame in ``per_frame``), from the same geometry (:mod:`.capsules`).
+
+Ground, after PhysDiff (Yuan et al., ICCV 2023), per person and frame, averaged:
+
+* ``ground_penetrate_mm`` - depth of the lowest body point below the floor (0 if above).
+* ``float_mm`` - height of the lowest body point above the floor, counted when above
+  ``float_tolerance_m`` (5 mm).
+* ``skate_mm`` - mean horizontal displacement between adjacent frames of the foot contact
+  points (the undersides of heel and toe) that are within ``skate_contact_height_m`` (2 cm)
+  of the floor in both frames (0 for frame pairs without such points).
+* ``phys_err_mm`` - the sum of the three.
+
+* ``skate_ratio`` - GMD / InterControl: fraction of adjacent-frame pairs in which a toe joint
+  (L_foot/R_foot) is below ``skate_height_m`` (5 cm) in both frames while its horizontal speed,
+  and that speed averaged over ``skate_window`` (5) frames, exceed ``skate_speed_mps``
+  (0.5 m/s), at the clip's fps.
+* ``foot_contact_agreement`` - fraction of (frame, person, foot) where MuJoCo's foot-floor
+  contact (a foot geom within ``contact_distance_m`` of the floor) equals the clip's contact
+  channels (ankle or toe channel set); ``None`` without features.
+* ``jitter`` - mean joint acceleration magnitude (m/s^2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from ..representation import CONTACT
+from .capsules import geom_capsules, min_pair_distance
+from .retarget import check_joints, retarget, scene_for
+from .scene import FOOT_SEGMENTS, PoseResult, Scene, run_poses
+
+TOE_JOINTS = (10, 11)
+
+
+@dataclass(frozen=True)
+class MetricParams:
+    """Thresholds and tolerances (metres, seconds, m/s) with their documented defaults."""
+
+    penetration_tolerance_m: float = 0.01
+    contact_distance_m: float = 0.02
+    float_tolerance_m: float = 0.005
+    skate_contact_height_m: float = 0.02
+    skate_height_m: float = 0.05
+    skate_speed_mps: float = 0.5
+    skate_window: int = 5
+    # Flags (artifact rates count clips with a flag).
+    flag_penetration_frame_ratio: float = 0.0
+    flag_ground_penetrate_mm: float = 10.0
+    flag_float_mm: float = 20.0
+    flag_skate_ratio: float = 0.05
+
+
+@dataclass
+class ClipMetrics:
+    metrics: dict
+    per_frame: dict = field(repr=False)
+    flags: list[str] = field(default_factory=list)
+
+
+def _lowest_points(scene: Scene, poses: PoseResult, person: int) -> np.ndarray:
+    """Height (m) of each person's lowest body point per frame ``(T,)``."""
+    geoms = np.flatnonzero(scene.geom_person == person)
+    p, q, r = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, geoms)
+    return (np.minimum(p[..., 2], q[..., 2]) - r).min(axis=1)
+
+
+def _foot_points(scene: Scene, poses: PoseResult, person: int) -> np.ndarray:
+    """Undersides of heel and toe of both feet ``(T, 4, 3)`` (L heel, L toe, R heel, R toe)."""
+    geoms = scene.geom_ids(person, FOOT_SEGMENTS)
+    p, q, r = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, geoms)
+    pts = np.stack([p[:, 0], q[:, 0], p[:, 1], q[:, 1]], axis=1)
+    pts[..., 2] -= np.repeat(r, 2)[None]
+    return pts
+
+
+def skate_ratio(joints: np.ndarray, fps: float, params: MetricParams = MetricParams()) -> float:
+    """GMD skate ratio of joints ``(P, T, 22, 3)`` (Y-up, m) at ``fps``; mean over persons.
+
+    As GMD's ``calculate_skating_ratio``: a toe joint skates between frames t and t+1 when it
+    is below the height threshold in both, and both its speed and its speed averaged over the
+    window (``uniform_filter1d``, zero padding) exceed the speed threshold; the ratio counts
+    frame pairs in which either toe skates. GMD hard-codes 20 fps; the clip's fps is used here.
+    """
+    ratios = []
+    for person in joints:
+        toes = person[:, TOE_JOINTS]
+        low = (toes[1:, :, 1] < params.skate_height_m) & (toes[:-1, :, 1] < params.skate_height_m)
+        speed = np.linalg.norm(toes[1:, :, [0, 2]] - toes[:-1, :, [0, 2]], axis=-1) * fps
+        averaged = uniform_filter1d(speed, size=params.skate_window, axis=0, mode="constant")
+        skating = low & (speed > params.skate_speed_mps) & (averaged > params.skate_speed_mps)
+        ratios.append(float(skating.any(axis=1).mean()))
+    return float(np.mean(ratios))
+
+
+def _contact_events(frames: np.ndarray, pairs_per_frame: list[set[str]]) -> list[dict]:
+    events, start = [], None
+    for t in range(len(frames) + 1):
+        on = t < len(frames) and frames[t]
+        if on and start is None:
+            start = t
+        if not on and start is not None:
+            pairs = sorted(set().union(*pairs_per_frame[start:t]))
+            events.append({"start": start, "end": t - 1, "pairs": pairs})
+            start = None
+    return events
+
+
+def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
+            params: MetricParams = MetricParams(), source: str | None = None) -> ClipMetrics:
+    """All metrics of a clip given as joints ``(P, T, 22, 3)`` (m, Y-up) at ``fps``."""
+    joints = check_joints(joints, source)
+    persons, frames = joints.shape[:2]
+    scene = scene_for(joints, margin=params.contact_distance_m)
+    poses = run_poses(scene, retarget(scene, joints))
+    names = scene.geom_names
+    gp = scene.geom_person
+
+    # Person-person contacts.
+    g1, g2 = poses.contact_geom[:, 0], poses.contact_geom[:, 1]
+    between = (gp[g1] >= 0) & (gp[g2] >= 0) & (gp[g1] != gp[g2])
+    depth = np.zeros(frames)
+    near = np.zeros(frames, dtype=bool)
+    pair_depth: dict[str, float] = {}
+    near_pairs: list[set[str]] = [set() for _ in range(frames)]
+    for t, a, b, dist in zip(poses.contact_frame[between], g1[between], g2[between], poses.contact_dist[between]):
+        key = "|".join(sorted((names[a], names[b])))
+        depth[t] = max(depth[t], -dist)
+        if dist < params.contact_distance_m:
+            near[t] = True
+            near_pairs[t].add(key)
+        if -dist > params.penetration_tolerance_m:
+            pair_depth[key] = max(pair_depth.get(key, 0.0), float(-dist))
+    penetrating = depth > 0
+
+    lowest = np.stack([_lowest_points(scene, poses, p) for p in range(persons)])  # (P, T)
+    penetrate = np.clip(-lowest, 0, None)
+    floating = np.where(lowest > params.float_tolerance_m, lowest, 0.0)
+    feet = np.stack([_foot_points(scene, poses, p) for p in range(persons)])  # (P, T, 4, 3)
+    touching = feet[..., 2] < params.skate_contact_height_m
+    both = touching[:, 1:] & touching[:, :-1]
+    step = np.linalg.norm(feet[:, 1:, :, :2] - feet[:, :-1, :, :2], axis=-1)
+    skate_frame = np.where(both.any(-1), (step * both).sum(-1) / np.maximum(both.sum(-1), 1), 0.0)  # (P, T-1)
+
+    min_dist = np.full(frames, np.inf)
+    if persons == 2:
+        # Within the margin MuJoCo's contacts already give the exact closest distance; the
+        # other frames are measured on the same capsules.
+        for t, dist in zip(poses.contact_frame[between], poses.contact_dist[between]):
+            min_dist[t] = min(min_dist[t], dist)
+        far = np.flatnonzero(~np.isfinite(min_dist))
+        if far.size:
+            caps = [geom_capsules(scene.model, poses.geom_xpos[far], poses.geom_xmat[far], np.flatnonzero(gp == p))
+                    for p in range(2)]
+            min_dist[far] = min_pair_distance(caps[0], caps[1])
+
+    agreement = None
+    floor = names.index("floor")
+    foot_geoms = np.stack([scene.geom_ids(p, FOOT_SEGMENTS) for p in range(persons)])
+    physics_contact = np.zeros((persons, frames, 2), dtype=bool)
+    on_floor = (g1 == floor) | (g2 == floor)
+    for t, a, b, dist in zip(poses.contact_frame[on_floor], g1[on_floor], g2[on_floor], poses.contact_dist[on_floor]):
+        other = b if a == floor else a
+        hit = np.argwhere(foot_geoms == other)
+        if len(hit) and dist < params.contact_distance_m:
+            physics_contact[hit[0][0], t, hit[0][1]] = True
+    if features is not None:
+        channels = np.asarray(features)[..., CONTACT] > 0.5  # L_ankle, L_foot, R_ankle, R_foot
+        clip_contact = np.stack([channels[..., 0] | channels[..., 1], channels[..., 2] | channels[..., 3]], -1)
+        # The representation defines contacts on frame pairs; its last frame carries none.
+        agreement = float((clip_contact[:, :-1] == physics_contact[:, :-1]).mean())
+
+    accel = (joints[:, 2:] - 2 * joints[:, 1:-1] + joints[:, :-2]) * fps**2 if frames > 2 else np.zeros((1, 1, 1, 3))
+    m = {
+        "frames": frames, "fps": fps, "persons": persons,
+        "penetration_max_m": float(depth.max()),
+        "penetration_mean_m": float(depth[penetrating].mean()) if penetrating.any() else 0.0,
+        "penetration_frame_ratio": float((depth > params.penetration_tolerance_m).mean()),
+        "penetration_pairs": dict(sorted(pair_depth.items(), key=lambda kv: -kv[1])),
+        "contact_frame_ratio": float(near.mean()),
+        "contact_events": _contact_events(near, near_pairs),
+        "min_distance_m": float(min_dist.min()) if persons == 2 else None,
+        "ground_penetrate_mm": float(penetrate.mean() * 1000),
+        "float_mm": float(floating.mean() * 1000),
+        "skate_mm": float(skate_frame.mean() * 1000),
+        "skate_ratio": skate_ratio(joints, fps, params),
+        "foot_contact_agreement": agreement,
+        "jitter": float(np.linalg.norm(accel, axis=-1).mean()),
+    }
+    m["phys_err_mm"] = m["ground_penetrate_mm"] + m["float_mm"] + m["skate_mm"]
+    per_frame = {"penetration_depth_m": depth, "contact": near, "min_distance_m": min_dist,
+                 "lowest_point_m": lowest, "foot_heights_m": feet[..., 2], "skate_m": skate_frame,
+                 "physics_foot_contact": physics_contact}
+    return ClipMetrics(m, per_frame, flags(m, params))
+
+
+def flags(metrics: dict, params: MetricParams = MetricParams()) -> list[str]:
+    """Artifact flags of one clip's metrics (the audit's artifact rates count them)."""
+    out = []
+    if metrics["penetration_frame_ratio"] > params.flag_penetration_frame_ratio:
+        out.append("penetration")
+    if metrics["ground_penetrate_mm"] > params.flag_ground_penetrate_mm:
+        out.append("ground_penetration")
+    if metrics["float_mm"] > params.flag_float_mm:
+        out.append("float")
+    if metrics["skate_ratio"] > params.flag_skate_ratio:
+        out.append("skate")
+    return out
+
+
+def params_dict(params: MetricParams) -> dict:
+    return asdict(params)

@@ -1,0 +1,82 @@
+"""Clip joints (Y-up) -> MuJoCo ``qpos`` (Z-up) for the per-clip two-person scene.
+
+Per person: inverse kinematics on the scene's own rest offsets (``rotations.inverse_kinematics``
+with exact child directions at the branching joints, which the scene's helper bodies carry),
+then every rotation is expressed in MuJoCo's frame (``frame.rotations_to_zup``) and written as
+a ``(w, x, y, z)`` quaternion at the address of the joint with that name. The free root gets
+the pelvis position and global orientation.
+
+The only residual is the clip's own bone-length change from frame to frame (the scene uses
+each person's median lengths); :func:`fk_error` measures it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..errors import ClipError
+from ..rotations import inverse_kinematics
+from ..skeleton import NUM_JOINTS
+from .frame import rotations_to_zup, to_yup, to_zup
+from .scene import HELPER_CHILDREN, Scene, build_scene, clip_bone_lengths, run_poses
+
+
+def _quats(matrices: np.ndarray) -> np.ndarray:
+    flat = matrices.reshape(-1, 3, 3)
+    return Rotation.from_matrix(flat).as_quat(scalar_first=True).reshape(matrices.shape[:-2] + (4,))
+
+
+def check_joints(joints: np.ndarray, source: str | None = None) -> np.ndarray:
+    joints = np.asarray(joints, dtype=np.float64)
+    if joints.ndim != 4 or joints.shape[0] not in (1, 2) or joints.shape[2:] != (NUM_JOINTS, 3):
+        raise ClipError(f"joints must be (P, T, 22, 3) with P in (1, 2), got {joints.shape}", source)
+    if joints.shape[1] < 2:
+        raise ClipError(f"need at least 2 frames, got {joints.shape[1]}", source)
+    if not np.isfinite(joints).all():
+        raise ClipError("joints contain NaN or Inf", source)
+    return joints
+
+
+def scene_for(joints: np.ndarray, margin: float | None = None) -> Scene:
+    """The scene sized by the clip's per-person median bone lengths."""
+    joints = check_joints(joints)
+    kwargs = {} if margin is None else {"margin": margin}
+    return build_scene(clip_bone_lengths(joints), persons=joints.shape[0], **kwargs)
+
+
+def retarget(scene: Scene, joints: np.ndarray) -> np.ndarray:
+    """``qpos`` (T, nq) reproducing ``joints`` (P, T, 22, 3) (m, Y-up) in ``scene``."""
+    joints = check_joints(joints)
+    persons, frames = joints.shape[:2]
+    if persons != scene.persons:
+        raise ClipError(f"the scene has {scene.persons} persons, the clip {persons}")
+    qpos = np.tile(scene.model.qpos0, (frames, 1))
+    for p in range(persons):
+        local, attach = inverse_kinematics(joints[p], scene.offsets[p], exact_children=True)
+        # One conversion for all rotations: slots 0..21 = local (0 = global root), then helpers.
+        helpers = list(HELPER_CHILDREN)
+        quats = _quats(rotations_to_zup(np.concatenate([local, attach[:, helpers]], axis=1)))
+        r = scene.root_qpos[p]
+        qpos[:, r:r + 3] = to_zup(joints[p, :, 0])
+        qpos[:, r + 3:r + 7] = quats[:, 0]
+        for j in range(1, NUM_JOINTS):
+            a = scene.ball_qpos[p, j]
+            qpos[:, a:a + 4] = quats[:, j]
+        for slot, c in enumerate(helpers, start=NUM_JOINTS):
+            a = scene.attach_qpos[p, c]
+            qpos[:, a:a + 4] = quats[:, slot]
+    return qpos
+
+
+def joints_from_bodies(scene: Scene, body_xpos: np.ndarray) -> np.ndarray:
+    """SMPL joint positions ``(P, T, 22, 3)`` (Y-up) from MuJoCo body positions ``(T, nbody, 3)``."""
+    return np.stack([to_yup(body_xpos[:, scene.joint_body[p]]) for p in range(scene.persons)])
+
+
+def fk_error(joints: np.ndarray) -> tuple[float, float]:
+    """Mean and max joint position error (m) of retarget -> MuJoCo forward kinematics."""
+    scene = scene_for(joints)
+    poses = run_poses(scene, retarget(scene, joints))
+    err = np.linalg.norm(joints_from_bodies(scene, poses.body_xpos) - np.asarray(joints), axis=-1)
+    return float(err.mean()), float(err.max())

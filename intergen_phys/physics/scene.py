@@ -1,0 +1,299 @@
+"""The two-person MuJoCo scene: an SMPL-22 capsule humanoid per person, sized per clip.
+
+Each person is a tree of bodies, one per SMPL-22 joint, named ``<prefix><joint>`` (prefixes
+``a_`` and ``b_``): a free joint at the pelvis and a ball joint at every other joint. The
+children of the two branching joints (pelvis -> hips/spine, spine3 -> neck/collars) hang from
+a zero-length helper body with its own ball joint (``<prefix><child>_attach``), so every
+child's direction is reproduced exactly and retargeting leaves no residual beyond the clip's
+own frame-to-frame bone-length changes.
+
+Geometry (``SEGMENTS``): capsules along the bones with anthropometric radii, a heel-to-toe
+capsule per foot whose underside is the sole, a capsule per hand beyond the wrist, a sphere for the head. Masses
+follow from MuJoCo's default density (1000 kg/m^3). Sizes scale with the person's leg length.
+The sole is level with the toe joint: clips follow the InterHuman floor rule (the lowest joint
+at y = 0), so a planted toe joint marks the floor.
+
+Collision filtering (contype/conaffinity): floor 1/6, person A 2/5, person B 4/3, so MuJoCo
+reports person-person and person-floor contacts and no self-contact. Every person geom has
+``margin`` (default 2 cm), so pairs closer than that are reported with their distance too.
+
+MuJoCo is Z-up; this module converts the skeleton with :mod:`.frame` and nothing else does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+
+import mujoco
+import numpy as np
+
+from ..skeleton import BONES, CHILDREN, JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, bone_lengths
+from .frame import to_zup
+
+PREFIXES = ("a_", "b_")
+ATTACHED_PARENTS = tuple(j for j in range(NUM_JOINTS) if len(CHILDREN[j]) > 1)  # pelvis, spine3
+HELPER_CHILDREN = tuple(c for p in ATTACHED_PARENTS for c in CHILDREN[p])
+DEFAULT_MARGIN_M = 0.02
+COLORS = ((0.25, 0.45, 0.85, 1.0), (0.9, 0.55, 0.2, 1.0))
+
+# (name, body joint, (start joint, start offset), (end joint, end offset), radius), metres,
+# offsets in the project's Y-up rest frame (+Z forward). Special cases: "hand" extends the
+# forearm beyond the wrist; "heel"/"toe" put the foot's underside at the toe joint's height
+# in the rest pose (the InterHuman floor rule puts the lowest joint of a clip at y = 0, so a
+# planted foot's toe joint is the sole), heel 5 cm behind the ankle, toe 2 cm past the joint.
+SEGMENTS: tuple = (
+    ("hips", 0, (1, (0, 0, 0)), (2, (0, 0, 0)), 0.085),
+    ("belly", 0, (0, (0, 0, 0)), (3, (0, 0, 0)), 0.09),
+    ("L_thigh", 1, (1, (0, 0, 0)), (4, (0, 0, 0)), 0.07),
+    ("R_thigh", 2, (2, (0, 0, 0)), (5, (0, 0, 0)), 0.07),
+    ("waist", 3, (3, (0, 0, 0)), (6, (0, 0, 0)), 0.09),
+    ("L_shin", 4, (4, (0, 0, 0)), (7, (0, 0.02, 0)), 0.045),  # ends above the ankle: the foot
+    ("R_shin", 5, (5, (0, 0, 0)), (8, (0, 0.02, 0)), 0.045),  # capsule carries the sole
+    ("chest", 6, (6, (0, 0, 0)), (9, (0, 0, 0)), 0.10),
+    ("L_foot", 7, (7, "heel"), (10, "toe"), 0.025),
+    ("R_foot", 8, (8, "heel"), (11, "toe"), 0.025),
+    ("upper_chest", 9, (9, (0, 0, 0)), (12, (0, 0, 0)), 0.075),
+    ("shoulders", 9, (13, (0, 0, 0)), (14, (0, 0, 0)), 0.06),
+    ("neck", 12, (12, (0, 0, 0)), (15, (0, 0, 0)), 0.05),
+    ("L_clavicle", 13, (13, (0, 0, 0)), (16, (0, 0, 0)), 0.05),
+    ("R_clavicle", 14, (14, (0, 0, 0)), (17, (0, 0, 0)), 0.05),
+    ("head", 15, (15, (0, 0.08, 0.02)), (15, (0, 0.08, 0.02)), 0.10),
+    ("L_upper_arm", 16, (16, (0, 0, 0)), (18, (0, 0, 0)), 0.045),
+    ("R_upper_arm", 17, (17, (0, 0, 0)), (19, (0, 0, 0)), 0.045),
+    ("L_forearm", 18, (18, (0, 0, 0)), (20, (0, 0, 0)), 0.035),
+    ("R_forearm", 19, (19, (0, 0, 0)), (21, (0, 0, 0)), 0.035),
+    ("L_hand", 20, (20, (0, 0, 0)), (20, "hand"), 0.03),
+    ("R_hand", 21, (21, (0, 0, 0)), (21, "hand"), 0.03),
+)
+HAND_LENGTH_M = 0.15  # + the 3 cm radius: 18 cm wrist to fingertip, an adult hand
+HEEL_BACK_M = 0.05
+TOE_FORWARD_M = 0.02
+FOOT_SEGMENTS = ("L_foot", "R_foot")
+_LEG = [i for i, (p, c) in enumerate(BONES) if c in (1, 4, 7)]  # hip offset, thigh, shin
+
+
+def clip_bone_lengths(joints: np.ndarray) -> np.ndarray:
+    """Per-person median bone lengths ``(P, 21)`` (m) of joints ``(P, T, 22, 3)``."""
+    return np.median(bone_lengths(joints), axis=1)
+
+
+def scaled_offsets(lengths: np.ndarray | None) -> np.ndarray:
+    """Rest offsets ``(22, 3)`` (Y-up) with each bone rescaled to ``lengths`` (21,) (``BONES`` order)."""
+    offsets = REST_OFFSETS.copy()
+    if lengths is not None:
+        norms = np.linalg.norm(offsets[1:], axis=-1)
+        offsets[1:] *= (np.asarray(lengths, dtype=np.float64) / norms)[:, None]
+    return offsets
+
+
+def _rest_positions(offsets: np.ndarray) -> np.ndarray:
+    pos = np.zeros((NUM_JOINTS, 3))
+    for j in range(1, NUM_JOINTS):
+        pos[j] = pos[PARENTS[j]] + offsets[j]
+    return pos
+
+
+def _shape_scale(offsets: np.ndarray) -> float:
+    """Leg length relative to the reference skeleton, clamped to [0.7, 1.3]."""
+    rest = np.linalg.norm(REST_OFFSETS[[1, 4, 7]], axis=-1).sum()
+    return float(np.clip(np.linalg.norm(offsets[[1, 4, 7]], axis=-1).sum() / rest, 0.7, 1.3))
+
+
+def segment_points(offsets: np.ndarray) -> dict[str, tuple[int, np.ndarray, np.ndarray, float]]:
+    """Each segment's body, endpoints relative to that body (Y-up rest frame) and radius."""
+    pos = _rest_positions(offsets)
+    s = _shape_scale(offsets)
+    out = {}
+    for name, body, (ja, oa), (jb, ob), radius in SEGMENTS:
+        r = radius * s
+        if oa == "heel":  # underside level with the toe joint (the child of this ankle)
+            toe = CHILDREN[ja][0]
+            a = pos[ja] + np.array([0.0, pos[toe, 1] - pos[ja, 1] + r, -s * HEEL_BACK_M])
+        else:
+            a = pos[ja] + s * np.asarray(oa, dtype=float)
+        if ob == "hand":
+            forearm = pos[jb] - pos[PARENTS[jb]]
+            b = pos[jb] + s * HAND_LENGTH_M * forearm / np.linalg.norm(forearm)
+        elif ob == "toe":
+            b = pos[jb] + np.array([0.0, r, s * TOE_FORWARD_M])
+        else:
+            b = pos[jb] + s * np.asarray(ob, dtype=float)
+        out[name] = (body, a - pos[body], b - pos[body], r)
+    return out
+
+
+def _give_tiny_inertia(body: mujoco.MjsBody) -> None:
+    # Bodies without geoms (helpers, toes) still carry a ball joint; MuJoCo needs mass there.
+    body.explicitinertial = True
+    body.mass = 1e-3
+    body.inertia = [1e-6, 1e-6, 1e-6]
+    body.ipos, body.iquat = [0, 0, 0], [1, 0, 0, 0]  # set explicitly, or to_xml drops the inertial
+
+
+def _add_person(spec: mujoco.MjSpec, prefix: str, offsets: np.ndarray, person: int, margin: float) -> None:
+    contype, conaffinity = ((2, 5), (4, 3))[person]
+    bodies: dict[int, mujoco.MjsBody] = {}
+    root = spec.worldbody.add_body(name=f"{prefix}{JOINT_NAMES[0]}", pos=[0, 0, 1])
+    root.add_freejoint(name=f"{prefix}root")
+    bodies[0] = root
+    for j in range(1, NUM_JOINTS):
+        parent = bodies[PARENTS[j]]
+        if j in HELPER_CHILDREN:
+            parent = parent.add_body(name=f"{prefix}{JOINT_NAMES[j]}_attach", pos=[0, 0, 0])
+            parent.add_joint(name=f"{prefix}{JOINT_NAMES[j]}_attach", type=mujoco.mjtJoint.mjJNT_BALL)
+            _give_tiny_inertia(parent)
+        body = parent.add_body(name=f"{prefix}{JOINT_NAMES[j]}", pos=to_zup(offsets[j]).tolist())
+        body.add_joint(name=f"{prefix}{JOINT_NAMES[j]}", type=mujoco.mjtJoint.mjJNT_BALL)
+        bodies[j] = body
+    with_geoms = {seg[1] for seg in SEGMENTS}
+    for j, body in bodies.items():
+        if j not in with_geoms:
+            _give_tiny_inertia(body)
+    for name, (body, a, b, radius) in segment_points(offsets).items():
+        common = dict(name=f"{prefix}{name}", contype=contype, conaffinity=conaffinity, margin=margin,
+                      rgba=list(COLORS[person]), condim=3)
+        if np.allclose(a, b):
+            bodies[body].add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=to_zup(a).tolist(), size=[radius, 0, 0],
+                                  **common)
+        else:
+            bodies[body].add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[*to_zup(a), *to_zup(b)],
+                                  size=[radius, 0, 0], **common)
+
+
+def build_spec(lengths: np.ndarray | None = None, persons: int = 2, margin: float = DEFAULT_MARGIN_M,
+               name: str = "intergen_phys_two_person") -> mujoco.MjSpec:
+    """The scene as an ``MjSpec``: floor, lights, cameras and ``persons`` humanoids.
+
+    ``lengths`` ``(persons, 21)`` bone lengths (m, ``BONES`` order); ``None`` uses the
+    reference skeleton for everyone.
+    """
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.option.timestep = 1.0 / 240.0
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 720
+    tex = spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                           rgb1=[0.82, 0.84, 0.86], rgb2=[0.68, 0.7, 0.72], width=512, height=512)
+    mat = spec.add_material(name="grid", texrepeat=[8, 8], reflectance=0.05)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="grid",
+                            contype=1, conaffinity=6, condim=3)
+    spec.worldbody.add_light(name="key", pos=[0, -3, 5], dir=[0, 0.5, -1], diffuse=[0.8, 0.8, 0.8])
+    spec.worldbody.add_light(name="fill", pos=[3, 3, 4], dir=[-0.5, -0.5, -1], diffuse=[0.4, 0.4, 0.4])
+    spec.worldbody.add_camera(name="side", pos=[0, -5.5, 1.6], xyaxes=[1, 0, 0, 0, 0.28, 1])
+    spec.worldbody.add_camera(name="top", pos=[0, 0, 7], xyaxes=[1, 0, 0, 0, 1, 0])
+    for p in range(persons):
+        _add_person(spec, PREFIXES[p], scaled_offsets(None if lengths is None else lengths[p]), p, margin)
+    return spec
+
+
+@dataclass
+class Scene:
+    """A compiled scene and the index tables the retargeting and metrics need.
+
+    ``offsets`` (P, 22, 3): each person's rest offsets (Y-up) the bodies were built from.
+    ``root_qpos`` (P,), ``ball_qpos`` (P, 22) (-1 for the pelvis) and ``attach_qpos`` (P, 22)
+    (-1 except helper children) are qpos addresses looked up by joint name.
+    ``joint_body`` (P, 22): body id of every SMPL joint. ``geom_person`` (ngeom,): -1 floor, 0 or 1.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    offsets: np.ndarray
+    root_qpos: np.ndarray
+    ball_qpos: np.ndarray
+    attach_qpos: np.ndarray
+    joint_body: np.ndarray
+    geom_person: np.ndarray
+    geom_names: list[str]
+    margin: float
+    spec: mujoco.MjSpec = field(repr=False)
+
+    @property
+    def persons(self) -> int:
+        return self.offsets.shape[0]
+
+    def geom_ids(self, person: int, segments: tuple[str, ...]) -> np.ndarray:
+        return np.array([self.geom_names.index(f"{PREFIXES[person]}{s}") for s in segments])
+
+    def to_xml(self) -> str:
+        return self.spec.to_xml()
+
+
+def build_scene(lengths: np.ndarray | None = None, persons: int = 2, margin: float = DEFAULT_MARGIN_M) -> Scene:
+    """Compile the scene for bone lengths ``(persons, 21)`` (see :func:`clip_bone_lengths`)."""
+    if lengths is not None:
+        lengths = np.asarray(lengths, dtype=np.float64).reshape(persons, NUM_JOINTS - 1)
+    spec = build_spec(lengths, persons, margin)
+    model = spec.compile()
+    name = lambda kind, n: mujoco.mj_name2id(model, kind, n)  # noqa: E731
+    jnt, body = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY
+    root = np.zeros(persons, dtype=int)
+    ball = -np.ones((persons, NUM_JOINTS), dtype=int)
+    attach = -np.ones((persons, NUM_JOINTS), dtype=int)
+    joint_body = np.zeros((persons, NUM_JOINTS), dtype=int)
+    for p in range(persons):
+        pre = PREFIXES[p]
+        root[p] = model.jnt_qposadr[name(jnt, f"{pre}root")]
+        for j in range(NUM_JOINTS):
+            joint_body[p, j] = name(body, f"{pre}{JOINT_NAMES[j]}")
+            if j:
+                ball[p, j] = model.jnt_qposadr[name(jnt, f"{pre}{JOINT_NAMES[j]}")]
+            if j in HELPER_CHILDREN:
+                attach[p, j] = model.jnt_qposadr[name(jnt, f"{pre}{JOINT_NAMES[j]}_attach")]
+    geom_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)]
+    geom_person = np.array([PREFIXES.index(n[:2]) if n[:2] in PREFIXES else -1 for n in geom_names])
+    offsets = np.stack([scaled_offsets(None if lengths is None else lengths[p]) for p in range(persons)])
+    return Scene(model, mujoco.MjData(model), offsets, root, ball, attach, joint_body, geom_person, geom_names,
+                 margin, spec)
+
+
+def shipped_xml(name: str) -> str:
+    """Text of a shipped MJCF file in ``humanoid_xml/`` (``humanoid.xml`` or ``two_person_scene.xml``)."""
+    return (resources.files("humanoid_xml") / name).read_text(encoding="utf-8")
+
+
+@dataclass
+class PoseResult:
+    """What MuJoCo computed for every frame of a ``qpos`` sequence (Z-up world frame).
+
+    ``body_xpos`` (T, nbody, 3) and ``geom_xpos`` (T, ngeom, 3) m, ``geom_xmat`` (T, ngeom, 3, 3).
+    Contacts are flattened over frames: ``contact_frame`` (C,), ``contact_geom`` (C, 2),
+    ``contact_dist`` (C,) m (negative = penetration depth), ``contact_pos`` (C, 3),
+    ``contact_normal`` (C, 3) (from geom 1 to geom 2).
+    """
+
+    body_xpos: np.ndarray
+    geom_xpos: np.ndarray
+    geom_xmat: np.ndarray
+    contact_frame: np.ndarray
+    contact_geom: np.ndarray
+    contact_dist: np.ndarray
+    contact_pos: np.ndarray
+    contact_normal: np.ndarray
+
+
+def run_poses(scene: Scene, qpos: np.ndarray) -> PoseResult:
+    """``mj_kinematics`` + ``mj_collision`` per frame (no dynamics): poses and contacts."""
+    m, d = scene.model, scene.data
+    frames = qpos.shape[0]
+    body = np.empty((frames, m.nbody, 3))
+    gpos = np.empty((frames, m.ngeom, 3))
+    gmat = np.empty((frames, m.ngeom, 9))
+    cf, cg, cd, cp, cn = [], [], [], [], []
+    for t in range(frames):
+        d.qpos[:] = qpos[t]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        body[t], gpos[t], gmat[t] = d.xpos, d.geom_xpos, d.geom_xmat
+        n = d.ncon
+        if n:
+            con = d.contact
+            cf.append(np.full(n, t))
+            cg.append(con.geom[:n].copy())
+            cd.append(con.dist[:n].copy())
+            cp.append(con.pos[:n].copy())
+            cn.append(con.frame[:n, :3].copy())
+    cat = lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape)  # noqa: E731
+    return PoseResult(body, gpos, gmat.reshape(frames, m.ngeom, 3, 3), cat(cf, (0,)).astype(int),
+                      cat(cg, (0, 2)).astype(int), cat(cd, (0,)), cat(cp, (0, 3)), cat(cn, (0, 3)))

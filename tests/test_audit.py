@@ -1,0 +1,108 @@
+"""The audit command: good and bad inputs, reports, shards, workers, plots and the regression gate."""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from intergen_phys.audit import collect_items, parse_shard, run_audit
+from intergen_phys.cli import EXIT_BAD_INPUT, EXIT_GATE, EXIT_OK, EXIT_PARTIAL, main
+from intergen_phys.errors import IntergenPhysError
+from intergen_phys.formats.clip import Clip
+from intergen_phys.synthetic import example_pair
+from intergen_phys.viz import export_scene, render_clip
+
+
+def _overlapping(clip: Clip) -> Clip:
+    """The example with person B moved onto person A (a clear penetration artifact)."""
+    joints = clip.joints.copy()
+    joints[1] = joints[0] + np.array([0.0, 0.0, 0.15])
+    return Clip(joints=joints, fps=clip.fps, text="overlap")
+
+
+@pytest.fixture
+def clip_folder(tmp_path):
+    folder = tmp_path / "clips"
+    good = example_pair()
+    good.save(folder / "good.npz")
+    good.save(folder / "nested" / "good2.npz")
+    (folder / "corrupt.npz").write_bytes(b"not a zip")
+    np.savez(folder / "nan.npz", joints=np.full((2, 10, 22, 3), np.nan, dtype=np.float32), fps=np.float64(30))
+    np.savez(folder / "shape.npz", joints=np.zeros((2, 10, 21, 3), dtype=np.float32), fps=np.float64(30))
+    return folder
+
+
+def test_folder_with_bad_items(clip_folder, tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["audit", str(clip_folder), "--out", str(out), "--plots"]) == EXIT_PARTIAL
+    report = json.loads((out / "report.json").read_text())
+    assert set(report["clips"]) == {"good", "nested/good2"}
+    assert set(report["bad"]) == {"corrupt", "nan", "shape"}
+    assert "NaN" in report["bad"]["nan"] and "(2, T, 22, 3)" in report["bad"]["shape"]
+    assert set(report["summary"]["artifact_rates"]) == {"penetration", "ground_penetration", "float", "skate"}
+    assert (out / "report.csv").read_text().startswith("clip,frames,fps,persons")
+    assert "## Bad items" in (out / "report.md").read_text()
+    assert (out / "plots" / "good.png").stat().st_size > 1000
+    assert "bad item corrupt" in capsys.readouterr().err
+
+
+def test_gate_fails_on_a_worsened_copy(tmp_path):
+    base_dir, worse_dir = tmp_path / "base", tmp_path / "worse"
+    for i in range(4):
+        example_pair().save(base_dir / f"c{i}.npz")
+        clip = example_pair()
+        (_overlapping(clip) if i < 2 else clip).save(worse_dir / f"c{i}.npz")
+    assert main(["audit", str(base_dir), "--out", str(tmp_path / "r0")]) == EXIT_OK
+    baseline = tmp_path / "r0" / "report.json"
+    assert main(["audit", str(base_dir), "--out", str(tmp_path / "r1"), "--gate", str(baseline)]) == EXIT_OK
+    assert main(["audit", str(worse_dir), "--out", str(tmp_path / "r2"), "--gate", str(baseline)]) == EXIT_GATE
+    report = json.loads((tmp_path / "r2" / "report.json").read_text())
+    assert report["summary"]["artifact_rates"]["penetration"] == 0.5
+    assert report["gate"]["failures"] and "penetration" in report["gate"]["failures"][0]
+    assert main(["audit", str(worse_dir), "--out", str(tmp_path / "r3"), "--gate", str(tmp_path / "nope.json")]) \
+        == EXIT_BAD_INPUT
+
+
+def test_shards_and_workers_cover_the_set(tmp_path):
+    folder = tmp_path / "clips"
+    for i in range(5):
+        example_pair(30 + i).save(folder / f"c{i}.npz")
+    whole = run_audit([folder], progress=False)
+    parts = [run_audit([folder], shard=(k, 2), progress=False) for k in (1, 2)]
+    assert sorted(parts[0]["clips"]) + sorted(parts[1]["clips"]) != [] and \
+        set(parts[0]["clips"]) | set(parts[1]["clips"]) == set(whole["clips"])
+    assert not set(parts[0]["clips"]) & set(parts[1]["clips"])
+    parallel = run_audit([folder], workers=2, progress=False)
+    assert parallel["clips"] == whole["clips"]
+    for bad in ("3", "0/2", "3/2", "a/b"):
+        with pytest.raises(IntergenPhysError, match="shard"):
+            parse_shard(bad)
+
+
+def test_inputs_of_every_kind(interhuman_root, tmp_path, cmu_dir):
+    items, bad = collect_items([cmu_dir / "pairs" / "18_01.bvh", cmu_dir / "pairs" / "19_01.bvh",
+                                interhuman_root, tmp_path / "missing.npz", tmp_path / "missing_dir"])
+    kinds = [it.kind for it in items]
+    assert kinds.count("bvh") == 1 and items[0].name == "18_01+19_01" and "interhuman" in kinds
+    report = run_audit([cmu_dir / "pairs" / "18_01.bvh", cmu_dir / "pairs" / "19_01.bvh", interhuman_root],
+                       progress=False)
+    assert "18_01+19_01" in report["clips"] and report["clips"]["18_01+19_01"]["penetration_max_m"] < 0.02
+    assert "no such file" in bad[str(tmp_path / "missing_dir")]
+
+
+def test_nothing_auditable_is_bad_input(tmp_path):
+    (tmp_path / "x.npz").write_bytes(b"junk")
+    assert main(["audit", str(tmp_path / "x.npz"), "--out", str(tmp_path / "r")]) == EXIT_BAD_INPUT
+    assert not (tmp_path / "r" / "report.json").exists()
+
+
+def test_render_and_export_scene(tmp_path):
+    clip = example_pair(12)
+    path, backend = render_clip(clip, tmp_path / "clip.gif", width=96, height=72, backend="matplotlib")
+    assert path.stat().st_size > 1000 and backend == "matplotlib"
+    scene = export_scene(clip, tmp_path / "scene")
+    model = mujoco.MjModel.from_xml_path(str(scene))
+    assert model.nkey == 12 and model.nbody == 57
+    with pytest.raises(IntergenPhysError, match="mp4 or .gif"):
+        render_clip(clip, tmp_path / "clip.avi")

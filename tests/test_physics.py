@@ -1,0 +1,153 @@
+"""The MuJoCo scene, retargeting and metrics: analytic cases with known answers, then real CMU clips."""
+
+import csv
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from intergen_phys.errors import ClipError
+from intergen_phys.physics.metrics import MetricParams, measure
+from intergen_phys.physics.retarget import fk_error, retarget, scene_for
+from intergen_phys.physics.scene import SEGMENTS, build_scene, shipped_xml
+from intergen_phys.skeleton import REST_OFFSETS, rest_pose
+from intergen_phys.synthetic import example_pair
+
+ROOT = Path(__file__).resolve().parents[1]
+CHEST_RADIUS = dict((s[0], s[4]) for s in SEGMENTS)["chest"]
+
+
+def standing(frames=20, offset=(0.0, 0.0, 0.0)):
+    """The reference skeleton standing still, lowest joint on the floor, shifted by ``offset`` (m)."""
+    pose = rest_pose()
+    pose[:, 1] -= pose[:, 1].min()
+    return np.repeat((pose + np.asarray(offset))[None], frames, axis=0)
+
+
+def test_shipped_xml_is_what_the_builder_makes():
+    spec = importlib.util.spec_from_file_location("write_humanoid_xml", ROOT / "scripts" / "write_humanoid_xml.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for name, text in module.render().items():
+        assert shipped_xml(name) == text, f"{name} is stale: run python scripts/write_humanoid_xml.py"
+
+
+def test_scene_is_sized_per_clip_and_filters_collisions():
+    joints = example_pair().joints
+    scene = scene_for(joints)
+    assert scene.model.nbody == 1 + 2 * (22 + 6)
+    floor = scene.geom_names.index("floor")
+    m = scene.model
+    a, b = scene.geom_ids(0, ("chest",))[0], scene.geom_ids(1, ("chest",))[0]
+    a2 = scene.geom_ids(0, ("L_hand",))[0]
+    collide = lambda g, h: bool(m.geom_contype[g] & m.geom_conaffinity[h] or m.geom_contype[h] & m.geom_conaffinity[g])  # noqa: E731
+    assert collide(a, b) and collide(a, floor) and collide(b, floor) and not collide(a, a2)
+    assert 40 < m.body_subtreemass[scene.joint_body[0, 0]] < 120  # kg, from density
+
+
+def test_retarget_reproduces_joints():
+    mean, worst = fk_error(example_pair().joints)  # rigid synthetic skeleton: exact
+    assert worst < 1e-6
+    scene = scene_for(example_pair().joints)
+    with pytest.raises(ClipError, match="NaN"):
+        retarget(scene, np.full((2, 5, 22, 3), np.nan))
+    with pytest.raises(ClipError, match=r"\(P, T, 22, 3\)"):
+        retarget(scene, np.zeros((2, 5, 21, 3)))
+
+
+def test_known_overlap_depth():
+    shift = np.array([0, 0, 0.15])  # person B stands 15 cm in front of A, facing the same way
+    joints = np.stack([standing(), standing(offset=shift)])
+    m = measure(joints, 30.0).metrics
+    # Two parallel copies of the chest capsule (spine2 -> spine3, leaning forward): their axes
+    # are |shift| projected off the axis apart, so they overlap by 2 r minus that.
+    axis = REST_OFFSETS[9] / np.linalg.norm(REST_OFFSETS[9])
+    apart = np.linalg.norm(shift - shift.dot(axis) * axis)
+    assert m["penetration_max_m"] == pytest.approx(2 * CHEST_RADIUS - apart, abs=0.002)
+    assert next(iter(m["penetration_pairs"])) == "a_chest|b_chest"
+    assert m["penetration_frame_ratio"] == 1.0 and m["min_distance_m"] < 0
+
+
+def test_far_apart_persons_neither_touch_nor_penetrate():
+    m = measure(np.stack([standing(), standing(offset=(3.0, 0, 0))]), 30.0).metrics
+    assert m["penetration_max_m"] == 0 and m["contact_frame_ratio"] == 0 and m["contact_events"] == []
+    assert 1.0 < m["min_distance_m"] < 3.0  # 3 m between pelvises, less the T-pose arms
+
+
+def test_standing_on_the_floor_and_lifted():
+    grounded = measure(standing()[None], 30.0).metrics
+    assert grounded["float_mm"] == 0 and grounded["ground_penetrate_mm"] < 1.0
+    lifted = measure(standing(offset=(0, 0.10, 0))[None], 30.0).metrics
+    assert lifted["float_mm"] == pytest.approx(100.0, abs=1.0) and lifted["ground_penetrate_mm"] == 0
+    sunk = measure(standing(offset=(0, -0.03, 0))[None], 30.0).metrics
+    assert sunk["ground_penetrate_mm"] == pytest.approx(30.0, abs=1.0)
+    assert sunk["skate_mm"] == 0 and sunk["skate_ratio"] == 0 and sunk["jitter"] < 1e-6
+
+
+@pytest.mark.parametrize("speed", [0.3, 0.7, 0.9])
+def test_dragged_planted_feet_skate(speed):
+    fps, frames = 30.0, 60
+    joints = standing(frames) + np.arange(frames)[:, None, None] * np.array([speed / fps, 0, 0])
+    m = measure(joints[None], fps).metrics
+    assert m["skate_mm"] == pytest.approx(1000 * speed / fps, rel=1e-3)
+    steps = frames - 1
+    # GMD: speed and its 5-frame average (zero padded: 3/5 and 4/5 of the speed at the two
+    # steps nearest each end) above 0.5 m/s.
+    counted = sum(f * speed > 0.5 for f in (0.6, 0.8)) * 2 + (steps - 4) * (speed > 0.5)
+    expected = counted / steps
+    assert m["skate_ratio"] == pytest.approx(expected)
+
+
+def test_foot_contact_agreement_with_clip_channels():
+    clip = example_pair()
+    from intergen_phys.representation import joints_to_features
+
+    features = np.stack([joints_to_features(j, keep_length=True) for j in clip.joints])
+    m = measure(clip.joints, clip.fps, features).metrics
+    assert 0.5 < m["foot_contact_agreement"] <= 1.0
+
+
+# ------------------------------------------------------------------ real capture
+
+def test_handshake_pair(cmu_dir):
+    from intergen_phys.formats.convert import load_any
+
+    clip = load_any([cmu_dir / "pairs" / "18_01.bvh", cmu_dir / "pairs" / "19_01.bvh"])
+    mean, worst = fk_error(clip.joints)
+    assert mean < 0.002 and worst < 0.01  # only the capture's own bone-length changes remain
+    result = measure(clip.joints, clip.fps)
+    m = result.metrics
+    assert m["penetration_max_m"] < 0.02
+    # The hands meet during the handshake (frames 18-50 at 30 fps) and are the closest pair.
+    distance = result.per_frame["min_distance_m"]
+    assert distance[18:50].max() < 0.2 and distance[:5].min() > 0.5
+    assert m["contact_events"] and all(e["pairs"] == ["a_R_hand|b_R_hand"] for e in m["contact_events"])
+    assert all(18 <= e["start"] and e["end"] <= 50 for e in m["contact_events"])
+
+
+def _descriptions(cmu_dir):
+    rows = csv.reader(open(cmu_dir / "cmu-mocap-index.csv", encoding="latin-1"))
+    return {r[0]: r[1].lower() for r in rows if len(r) > 1 and "_" in r[0]}
+
+
+def test_real_walking_and_running_on_the_floor(cmu_dir):
+    from intergen_phys.formats.convert import load_any
+
+    text = _descriptions(cmu_dir)
+    checked = 0
+    for path in sorted((cmu_dir / "single").glob("*.bvh")):
+        kind = text.get(path.stem, "")
+        if not ("walk" in kind or "run" in kind) or "uneven" in kind or path.stem == "09_10":
+            continue  # uneven terrain has no floor plane; 09_10 ("run") leaves the floor by 0.6 m
+        clip = load_any([path])
+        m = measure(clip.joints, clip.fps, params=MetricParams()).metrics
+        assert m["ground_penetrate_mm"] < 20, path.stem
+        # Walking always keeps a foot down; running has flight phases, which Float counts.
+        assert m["float_mm"] < (20 if "walk" in kind else 35), path.stem
+        # GMD's skate ratio is NOT below 0.05 on this capture (0.01-0.48): at 30 fps the CMU toe
+        # joint passes within 5 cm of the floor at > 0.5 m/s in swing and while rolling off at
+        # toe-off; see the README. It stays below 0.5, which a broken retarget would not.
+        assert m["skate_ratio"] < 0.5, path.stem
+        checked += 1
+    assert checked >= 35
