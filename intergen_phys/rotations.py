@@ -157,6 +157,8 @@ def inverse_kinematics(
     (feet, head, wrists) get the identity. Twist about a single-child bone is not
     observable from positions and is set to the minimal one.
 
+    ``rest_offsets`` is ``(22, 3)`` or per frame ``(T, 22, 3)`` (several skeletons in one call).
+
     Returns ``(local, attach)``. ``attach[:, c]`` is an extra rotation between joint c's
     parent and c: the identity unless ``exact_children`` is set, in which case it turns the
     least-squares fit of a multi-child parent into an exact direction for each child (the
@@ -164,6 +166,7 @@ def inverse_kinematics(
     """
     joints = np.asarray(joints, dtype=np.float64)
     frames = joints.shape[0]
+    rest_offsets = np.broadcast_to(np.asarray(rest_offsets, dtype=np.float64), (frames, NUM_JOINTS, 3))
     eye = np.broadcast_to(np.eye(3), (frames, 3, 3))
     glob = np.zeros((frames, NUM_JOINTS, 3, 3))
     local = np.zeros((frames, NUM_JOINTS, 3, 3))
@@ -177,9 +180,9 @@ def inverse_kinematics(
         elif len(kids) == 1:
             # Minimal rotation in the parent's frame, so twist follows the parent.
             observed = np.einsum("tji,tj->ti", parent_frame, joints[:, kids[0]] - joints[:, j])
-            glob[:, j] = parent_frame @ minimal_rotation(rest_offsets[kids[0]], observed)
+            glob[:, j] = parent_frame @ minimal_rotation(rest_offsets[:, kids[0]], observed)
         else:
-            src = np.broadcast_to(rest_offsets[list(kids)], (frames, len(kids), 3))
+            src = rest_offsets[:, list(kids)]
             dst = joints[:, list(kids)] - joints[:, j : j + 1]
             src = src / np.linalg.norm(src, axis=-1, keepdims=True)
             dst = dst / np.maximum(np.linalg.norm(dst, axis=-1, keepdims=True), 1e-12)
@@ -188,6 +191,6 @@ def inverse_kinematics(
         for c in kids:
             if exact_children and len(kids) > 1:
                 observed = np.einsum("tji,tj->ti", glob[:, j], joints[:, c] - joints[:, j])
-                attach[:, c] = minimal_rotation(rest_offsets[c], observed)
+                attach[:, c] = minimal_rotation(rest_offsets[:, c], observed)
             frame_of[:, c] = glob[:, j] @ attach[:, c]
     return local, attach

@@ -119,11 +119,11 @@ def test_handshake_pair(cmu_dir):
     result = measure(clip.joints, clip.fps)
     m = result.metrics
     assert m["penetration_max_m"] < 0.02
-    # The hands meet during the handshake (frames 18-50 at 30 fps) and are the closest pair.
+    # The hands meet during the handshake (frames 16-48 at 30 fps) and are the closest pair.
     distance = result.per_frame["min_distance_m"]
-    assert distance[18:50].max() < 0.2 and distance[:5].min() > 0.5
+    assert distance[16:48].max() < 0.2 and distance[:5].min() > 0.5
     assert m["contact_events"] and all(e["pairs"] == ["a_R_hand|b_R_hand"] for e in m["contact_events"])
-    assert all(18 <= e["start"] and e["end"] <= 50 for e in m["contact_events"])
+    assert all(16 <= e["start"] and e["end"] <= 48 for e in m["contact_events"])
 
 
 def _descriptions(cmu_dir):

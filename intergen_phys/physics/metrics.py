@@ -141,14 +141,17 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     near = np.zeros(frames, dtype=bool)
     pair_depth: dict[str, float] = {}
     near_pairs: list[set[str]] = [set() for _ in range(frames)]
-    for t, a, b, dist in zip(poses.contact_frame[between], g1[between], g2[between], poses.contact_dist[between]):
-        key = "|".join(sorted((names[a], names[b])))
-        depth[t] = max(depth[t], -dist)
-        if dist < params.contact_distance_m:
-            near[t] = True
-            near_pairs[t].add(key)
-        if -dist > params.penetration_tolerance_m:
-            pair_depth[key] = max(pair_depth.get(key, 0.0), float(-dist))
+    bt, ba, bb, bd = poses.contact_frame[between], g1[between], g2[between], poses.contact_dist[between]
+    np.maximum.at(depth, bt, -bd)
+    close = bd < params.contact_distance_m
+    near[bt[close]] = True
+    key_of = lambda a, b: "|".join(sorted((names[a], names[b])))  # noqa: E731
+    for t, a, b in zip(bt[close], ba[close], bb[close]):
+        near_pairs[t].add(key_of(a, b))
+    deep = -bd > params.penetration_tolerance_m
+    for a, b, d in zip(ba[deep], bb[deep], -bd[deep]):
+        key = key_of(a, b)
+        pair_depth[key] = max(pair_depth.get(key, 0.0), float(d))
     penetrating = depth > 0
 
     lowest = np.stack([_lowest_points(scene, poses, p) for p in range(persons)])  # (P, T)
@@ -176,12 +179,12 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     floor = names.index("floor")
     foot_geoms = np.stack([scene.geom_ids(p, FOOT_SEGMENTS) for p in range(persons)])
     physics_contact = np.zeros((persons, frames, 2), dtype=bool)
-    on_floor = (g1 == floor) | (g2 == floor)
-    for t, a, b, dist in zip(poses.contact_frame[on_floor], g1[on_floor], g2[on_floor], poses.contact_dist[on_floor]):
-        other = b if a == floor else a
-        hit = np.argwhere(foot_geoms == other)
-        if len(hit) and dist < params.contact_distance_m:
-            physics_contact[hit[0][0], t, hit[0][1]] = True
+    on_floor = ((g1 == floor) | (g2 == floor)) & (poses.contact_dist < params.contact_distance_m)
+    other = np.where(g1[on_floor] == floor, g2[on_floor], g1[on_floor])
+    for p in range(persons):
+        for side in range(2):
+            hit = other == foot_geoms[p, side]
+            physics_contact[p, poses.contact_frame[on_floor][hit], side] = True
     if features is not None:
         channels = np.asarray(features)[..., CONTACT] > 0.5  # L_ankle, L_foot, R_ankle, R_foot
         clip_contact = np.stack([channels[..., 0] | channels[..., 1], channels[..., 2] | channels[..., 3]], -1)

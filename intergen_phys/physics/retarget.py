@@ -52,20 +52,23 @@ def retarget(scene: Scene, joints: np.ndarray) -> np.ndarray:
     if persons != scene.persons:
         raise ClipError(f"the scene has {scene.persons} persons, the clip {persons}")
     qpos = np.tile(scene.model.qpos0, (frames, 1))
+    # Both persons in one IK call (frames stacked, each with its own rest offsets).
+    offsets = np.repeat(scene.offsets[:persons], frames, axis=0)
+    local, attach = inverse_kinematics(joints.reshape(-1, NUM_JOINTS, 3), offsets, exact_children=True)
+    helpers = list(HELPER_CHILDREN)
+    # One conversion for all rotations: slots 0..21 = local (0 = global root), then helpers.
+    quats = _quats(rotations_to_zup(np.concatenate([local, attach[:, helpers]], axis=1)))
+    quats = quats.reshape(persons, frames, -1, 4)
     for p in range(persons):
-        local, attach = inverse_kinematics(joints[p], scene.offsets[p], exact_children=True)
-        # One conversion for all rotations: slots 0..21 = local (0 = global root), then helpers.
-        helpers = list(HELPER_CHILDREN)
-        quats = _quats(rotations_to_zup(np.concatenate([local, attach[:, helpers]], axis=1)))
         r = scene.root_qpos[p]
         qpos[:, r:r + 3] = to_zup(joints[p, :, 0])
-        qpos[:, r + 3:r + 7] = quats[:, 0]
+        qpos[:, r + 3:r + 7] = quats[p, :, 0]
         for j in range(1, NUM_JOINTS):
             a = scene.ball_qpos[p, j]
-            qpos[:, a:a + 4] = quats[:, j]
+            qpos[:, a:a + 4] = quats[p, :, j]
         for slot, c in enumerate(helpers, start=NUM_JOINTS):
             a = scene.attach_qpos[p, c]
-            qpos[:, a:a + 4] = quats[:, slot]
+            qpos[:, a:a + 4] = quats[p, :, slot]
     return qpos
 
 

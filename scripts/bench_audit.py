@@ -1,0 +1,107 @@
+"""Audit speed on one core: frames per second of the whole audit of a 300-frame two-person clip
+(scene + retarget + mj_kinematics/mj_collision + metrics), its breakdown, and the same
+person-person collision check done with a mesh baseline (trimesh capsule meshes in a
+python-fcl CollisionManager) on the same poses, side by side in one run.
+
+    python scripts/bench_audit.py [--frames 300] [--repeats 7]
+
+Needs the bench extra for the baseline: pip install -e '.[bench]' (python-fcl).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from intergen_phys.physics.capsules import geom_capsules
+from intergen_phys.physics.metrics import measure
+from intergen_phys.physics.retarget import retarget, scene_for
+from intergen_phys.physics.scene import run_poses
+from intergen_phys.synthetic import walk
+
+
+def two_person_clip(frames: int) -> np.ndarray:
+    """Two people walking toward each other, meeting and overlapping a little (contacts happen)."""
+    a = walk(frames, start=(0.0, -1.2), heading=0.0, stop_after=frames // 3)
+    b = walk(frames, start=(0.1, 1.2), heading=np.pi, stop_after=frames // 3, phase=np.pi)
+    return np.stack([a, b])
+
+
+def timed(fn, repeats: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), out
+
+
+def mesh_baseline(scene, poses) -> tuple[float, int]:
+    """Person-person collision per frame with trimesh + python-fcl on capsule meshes of the same geoms."""
+    import trimesh
+
+    persons = [np.flatnonzero(scene.geom_person == p) for p in range(2)]
+    managers, meshes = [], []
+    for geoms in persons:
+        manager = trimesh.collision.CollisionManager()
+        p, q, r = geom_capsules(scene.model, poses.geom_xpos[:1], poses.geom_xmat[:1], geoms)
+        for i, g in enumerate(geoms):
+            height = float(np.linalg.norm(q[0, i] - p[0, i]))
+            mesh = trimesh.creation.capsule(height=max(height, 1e-6), radius=float(r[i]), count=[12, 12])
+            mesh.apply_translation([0, 0, -height / 2])  # trimesh capsules start at z = 0
+            manager.add_object(str(g), mesh)
+            meshes.append(mesh)
+        managers.append(manager)
+    start = time.perf_counter()
+    hits = 0
+    for t in range(poses.geom_xpos.shape[0]):
+        for manager, geoms in zip(managers, persons):
+            for g in geoms:
+                transform = np.eye(4)
+                transform[:3, :3], transform[:3, 3] = poses.geom_xmat[t, g], poses.geom_xpos[t, g]
+                manager.set_transform(str(g), transform)
+        hits += bool(managers[0].in_collision_other(managers[1]))
+    return time.perf_counter() - start, hits
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args()
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    torch.set_num_threads(1)
+    joints = two_person_clip(args.frames)
+    measure(joints, 30.0)  # warm up
+
+    total, result = timed(lambda: measure(joints, 30.0), args.repeats)
+    t_scene, scene = timed(lambda: scene_for(joints), args.repeats)
+    t_retarget, qpos = timed(lambda: retarget(scene, joints), args.repeats)
+    t_poses, poses = timed(lambda: run_poses(scene, qpos), args.repeats)
+    t_metrics = total - t_scene - t_retarget - t_poses
+    frames = args.frames
+    print(f"audit of a {frames}-frame two-person clip on one core (median of {args.repeats}):")
+    print(f"  whole audit        {total * 1000:7.1f} ms   {frames / total:8.0f} frames/s")
+    for name, value in [("scene build", t_scene), ("retarget (IK)", t_retarget),
+                        ("mj_kinematics+mj_collision", t_poses), ("metrics", t_metrics)]:
+        print(f"    {name:26s} {value * 1000:7.1f} ms")
+    print(f"  contacts person-person: {int((result.per_frame['penetration_depth_m'] > 0).sum())} frames "
+          f"with penetration, max {result.metrics['penetration_max_m'] * 100:.1f} cm")
+    try:
+        mesh_time, hits = mesh_baseline(scene, poses)
+    except ImportError as err:
+        print(f"  mesh baseline skipped: {err} (pip install -e '.[bench]')")
+        return
+    print(f"  mesh baseline (trimesh capsules + python-fcl, collision check only): {mesh_time * 1000:7.1f} ms "
+          f"{frames / mesh_time:8.0f} frames/s, {hits} frames in collision")
+    print(f"  MuJoCo contacts vs mesh baseline: {mesh_time / t_poses:.1f}x faster for the collision step, "
+          f"whole audit {mesh_time / total:.1f}x the baseline's collision step alone")
+
+
+if __name__ == "__main__":
+    main()
