@@ -115,7 +115,7 @@ def _cmd_sample(args: argparse.Namespace) -> int:
     dtype = torch.bfloat16 if args.bf16 else torch.float32
     sampler = Sampler.from_checkpoint(args.checkpoint, _normalizer_from_args(args), dtype=dtype)
     clips = sampler.sample(prompts, frames=args.frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
-                           batch_size=args.batch_size, progress=True)
+                           batch_size=args.batch_size, progress=True, project=args.project)
     for i, clip in enumerate(clips):
         path = out if single_file else out / f"{i:03d}_{_slug(clip.text)}.npz"
         clip.save(path)
@@ -233,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--guidance", type=float, default=3.5, help="classifier-free guidance scale (default 3.5)")
     p.add_argument("--batch-size", type=int, default=8, help="prompts per network call (default 8)")
     p.add_argument("--bf16", action="store_true", help="run the network in bfloat16")
+    p.add_argument("--project", default="none",
+                   help="physics projection schedule: none (default), endK (e.g. end4), everyN, steps:A,B")
     p.add_argument("--mean", help="official checkpoint: global_mean.npy")
     p.add_argument("--std", help="official checkpoint: global_std.npy")
     p.set_defaults(func=_cmd_sample)

@@ -112,20 +112,35 @@ class Sampler:
 
     def sample(self, prompts: Sequence[str], frames: int = 210, seed: int = 0, steps: int = 50,
                guidance: float = 3.5, batch_size: int = 8, progress: bool = False,
-               x0_hook: X0Hook | None = None) -> list[Clip]:
-        """One clip per prompt (joints from feature dims 0:66, features kept)."""
+               project: str = "none", projection_params=None) -> list[Clip]:
+        """One clip per prompt (joints from feature dims 0:66, features kept).
+
+        ``project`` is a projection schedule (``none``, ``end4``, ``every10``, ``steps:45,50``;
+        see :mod:`intergen_phys.projection_hook`); its per-step diagnostics go to the clip's
+        ``meta["projection"]``.
+        """
+        from .projection_hook import ProjectionHook, parse_schedule
+
         prompts = check_prompts(prompts)
+        schedule = parse_schedule(project, steps)
         clips: list[Clip] = []
         starts = range(0, len(prompts), batch_size)
         for start in tqdm(starts, desc="sample", disable=not progress or len(starts) < 2):
             chunk = prompts[start:start + batch_size]
+            hook = None
+            if schedule:
+                from .physics.project import ProjectionParams
+
+                hook = ProjectionHook(self.normalizer, schedule, FPS, projection_params or ProjectionParams())
             began = time.perf_counter()
-            feats = self.sample_features(chunk, frames, seed + start, steps, guidance, x0_hook).numpy()
+            feats = self.sample_features(chunk, frames, seed + start, steps, guidance, hook).numpy()
             seconds = (time.perf_counter() - began) / len(chunk)
             for i, text in enumerate(chunk):
                 meta = {"source": "intergen-phys sample", "seed": seed + start + i, "steps": steps,
                         "guidance": guidance, "model": self.loaded.info or {}, "text_encoder": self.text.name,
                         "dtype": str(self.dtype).replace("torch.", ""), "seconds": round(seconds, 3)}
+                if hook is not None:
+                    meta["projection"] = {"schedule": project, "steps": hook.diagnostics[i]}
                 clips.append(Clip(joints=features_to_joints(feats[i]), fps=FPS, text=text,
                                   features=feats[i].astype(np.float32), meta=meta))
         return clips

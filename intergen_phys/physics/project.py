@@ -1,0 +1,309 @@
+"""Projection of a two-person motion toward physical plausibility, measured in the MuJoCo scene.
+
+``project(joints (P, T, 22, 3), fps)`` returns corrected joints and diagnostics.
+
+* ``method="kinematic"`` (the default and only one). Passes, repeated ``iterations`` times:
+
+  1. **Person-person penetration** - MuJoCo contacts between the persons give the deepest
+     penetrating pair per frame, its depth and normal; both persons are translated apart
+     horizontally along that normal, half the depth each (plus ``separation_slack_m``),
+     until no pair is deeper than ``penetration_tolerance_m``. The per-frame offsets are
+     smoothed over time (Gaussian, ``smooth_sigma_frames``) so the persons do not jitter,
+     then any frame still penetrating is resolved again without smoothing. Touching
+     (distance ~0) is allowed: a handshake's hands may meet, not pass through each other.
+  2. **Ground** - each person is shifted vertically so that the lowest body point is on the
+     floor when it is more than ``ground_tolerance_m`` (1 cm) below it, or more than
+     ``float_tolerance_m`` (5 mm) above it while a foot is planted (floating); flight phases
+     (no foot planted) are left alone.
+  3. **Foot skating** - during each detected contact (toe joint below ``contact_height_m``
+     and slower than ``contact_speed_mps``, or the clip's contact labels when given) the
+     toe and ankle are pinned horizontally to where the contact began, blended in and out
+     over ``pin_blend_frames``; the knee follows by two-bone IK with the clip's own thigh
+     and shin lengths.
+
+  Whole-person translations, pinned feet moved as one piece and two-bone IK keep every bone
+  length as the clip has it, frame by frame.
+
+A simulation-based strength (PD-tracking humanoids in MuJoCo physics) is not offered: a
+first version (pelvis welded softly to mocap targets, PD torques on every ball joint) went
+unstable on clips that start interpenetrating (contact forces of a 6 cm overlap blow up the
+light helper bodies) and left the penetration in place, so it was removed rather than shipped.
+
+Deterministic: no randomness anywhere; time is bounded by ``iterations``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from ..skeleton import bone_lengths
+from .frame import to_yup
+from .retarget import check_joints, joints_from_bodies, retarget, scene_for
+from .scene import PoseResult, Scene, run_poses
+from .capsules import geom_capsules
+
+TOES, ANKLES, KNEES, HIPS = (10, 11), (7, 8), (4, 5), (1, 2)
+
+
+@dataclass(frozen=True)
+class ProjectionParams:
+    method: str = "kinematic"
+    iterations: int = 2
+    penetration_tolerance_m: float = 0.005
+    separation_slack_m: float = 0.002
+    max_separation_steps: int = 6
+    smooth_sigma_frames: float = 2.0
+    float_tolerance_m: float = 0.005
+    ground_tolerance_m: float = 0.01
+    contact_height_m: float = 0.03
+    contact_speed_mps: float = 0.5
+    pin_blend_frames: int = 2
+    fix_penetration: bool = True
+    fix_ground: bool = True
+    fix_skate: bool = True
+
+
+@dataclass
+class ProjectionResult:
+    joints: np.ndarray
+    diagnostics: dict
+
+
+# ------------------------------------------------------------------ measuring
+
+def _evaluate(joints: np.ndarray, scene: Scene | None = None) -> tuple[Scene, PoseResult]:
+    scene = scene or scene_for(joints)
+    return scene, run_poses(scene, retarget(scene, joints))
+
+
+def _deepest_between(scene: Scene, poses: PoseResult, frames: int):
+    """Per frame: depth (m, 0 if none), unit normal (Z-up, from person 0 to person 1)."""
+    gp = scene.geom_person
+    g1, g2 = poses.contact_geom[:, 0], poses.contact_geom[:, 1]
+    between = (gp[g1] >= 0) & (gp[g2] >= 0) & (gp[g1] != gp[g2]) & (poses.contact_dist < 0)
+    depth = np.zeros(frames)
+    normal = np.zeros((frames, 3))
+    for t, a, dist, n in zip(poses.contact_frame[between], g1[between], poses.contact_dist[between],
+                             poses.contact_normal[between]):
+        if -dist > depth[t]:
+            depth[t] = -dist
+            normal[t] = n if gp[a] == 0 else -n  # MuJoCo's normal points from geom1 to geom2
+    return depth, normal
+
+
+def _lowest(scene: Scene, poses: PoseResult, persons: int) -> np.ndarray:
+    out = []
+    for p in range(persons):
+        a, b, r = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, np.flatnonzero(scene.geom_person == p))
+        out.append((np.minimum(a[..., 2], b[..., 2]) - r).min(axis=1))
+    return np.stack(out)
+
+
+def _skate_mm(joints: np.ndarray, contact: np.ndarray) -> float:
+    """Mean horizontal toe displacement (mm/frame) over frame pairs in contact."""
+    toes = joints[:, :, list(TOES)]
+    step = np.linalg.norm(np.diff(toes[..., [0, 2]], axis=1), axis=-1)
+    both = contact[:, 1:] & contact[:, :-1]
+    return float((step * both).sum() / max(both.sum(), 1) * 1000)
+
+
+def _toe_speed(joints: np.ndarray, fps: float) -> np.ndarray:
+    """Horizontal toe speed (m/s) ``(P, T, 2)``, frame t from the step into it (frame 0: the first step)."""
+    toes = joints[:, :, list(TOES)]
+    speed = np.zeros(toes.shape[:3])
+    speed[:, 1:] = np.linalg.norm(np.diff(toes[..., [0, 2]], axis=1), axis=-1) * fps
+    speed[:, 0] = speed[:, 1]
+    return speed
+
+
+def foot_contacts(joints: np.ndarray, fps: float, params: ProjectionParams) -> np.ndarray:
+    """Toe contacts ``(P, T, 2)``: below ``contact_height_m`` and slower than ``contact_speed_mps``."""
+    return (joints[:, :, list(TOES), 1] < params.contact_height_m) & (_toe_speed(joints, fps) < params.contact_speed_mps)
+
+
+# ------------------------------------------------------------------ the passes
+
+def _separate(joints: np.ndarray, params: ProjectionParams, scene: Scene) -> np.ndarray:
+    """Translate the persons apart horizontally until no person-person penetration remains."""
+    frames = joints.shape[1]
+    offset = np.zeros((frames, 3))  # applied to person 1 (+) and person 0 (-), Y-up metres
+
+    def step(current_offset: np.ndarray, smooth: bool) -> np.ndarray:
+        off = current_offset.copy()
+        for _ in range(params.max_separation_steps):
+            moved = _apply_offset(joints, off)
+            _, poses = _evaluate(moved, scene)
+            depth, normal = _deepest_between(scene, poses, frames)
+            bad = depth > params.penetration_tolerance_m
+            if not bad.any():
+                break
+            horizontal = to_yup(normal)
+            horizontal[:, 1] = 0.0
+            norm = np.linalg.norm(horizontal, axis=-1, keepdims=True)
+            # A vertical normal (one person above the other) still separates sideways along the pair's line.
+            between = joints[1, :, 0] - joints[0, :, 0]
+            between[:, 1] = 0.0
+            fallback = between / np.maximum(np.linalg.norm(between, axis=-1, keepdims=True), 1e-9)
+            direction = np.where(norm > 1e-6, horizontal / np.maximum(norm, 1e-12), fallback)
+            push = (depth + params.separation_slack_m)[:, None] / 2 * direction
+            off[bad] += push[bad]
+        if smooth and params.smooth_sigma_frames > 0:
+            off = gaussian_filter1d(off, params.smooth_sigma_frames, axis=0, mode="nearest")
+        return off
+
+    offset = step(offset, smooth=True)
+    offset = step(offset, smooth=False)  # smoothing shaved the peaks: resolve what is left
+    return _apply_offset(joints, offset)
+
+
+def _apply_offset(joints: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    out = joints.copy()
+    out[0] -= offset[:, None]
+    out[1] += offset[:, None]
+    return out
+
+
+def _ground(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Scene) -> np.ndarray:
+    """Vertical shift per person and frame: lowest point onto the floor (below, or floating while planted)."""
+    _, poses = _evaluate(joints, scene)
+    lowest = _lowest(scene, poses, joints.shape[0])  # (P, T)
+    planted = _toe_speed(joints, fps).min(-1) < params.contact_speed_mps  # (P, T): a foot is still
+    # Within the tolerances the capsule body's sole is as good as the data (a captured clip's
+    # lowest point scatters by about a centimetre around the floor): leave those frames alone.
+    shift = np.where(lowest < -params.ground_tolerance_m, -lowest, 0.0)
+    floating = (lowest > params.float_tolerance_m) & planted
+    shift = np.where(floating, -lowest, shift)
+    out = joints.copy()
+    out[..., 1] += shift[:, :, None]
+    return out
+
+
+def _two_bone_knee(hip: np.ndarray, ankle: np.ndarray, knee_hint: np.ndarray, thigh: np.ndarray, shin: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Knee positions for hip->ankle reaching with the given lengths, bending toward the hint.
+
+    Returns ``(knee, ankle)``; an ankle out of reach is pulled in along the hip->ankle line.
+    """
+    d = ankle - hip
+    dist = np.linalg.norm(d, axis=-1, keepdims=True)
+    reach = (thigh + shin)[..., None] * 0.9999
+    ankle = np.where(dist > reach, hip + d / np.maximum(dist, 1e-12) * reach, ankle)
+    d = ankle - hip
+    dist = np.linalg.norm(d, axis=-1, keepdims=True)
+    axis = d / np.maximum(dist, 1e-12)
+    # distance from hip along the axis to the knee's foot point, and the knee's offset from the axis
+    along = (dist**2 + thigh[..., None] ** 2 - shin[..., None] ** 2) / (2 * np.maximum(dist, 1e-12))
+    height = np.sqrt(np.clip(thigh[..., None] ** 2 - along**2, 0, None))
+    bend = knee_hint - hip
+    bend = bend - (bend * axis).sum(-1, keepdims=True) * axis
+    bend_norm = np.linalg.norm(bend, axis=-1, keepdims=True)
+    forward = np.where(bend_norm > 1e-9, bend / np.maximum(bend_norm, 1e-12), 0.0)
+    return hip + axis * along + forward * height, ankle
+
+
+def _pin_feet(joints: np.ndarray, contact: np.ndarray, params: ProjectionParams) -> np.ndarray:
+    """Hold each toe (and its ankle) still during its contact runs; knees by two-bone IK."""
+    out = joints.copy()
+    frames = joints.shape[1]
+    lengths = bone_lengths(joints)  # (P, T, 21); BONES order: index j-1 is the bone into joint j
+    for p in range(joints.shape[0]):
+        for side in range(2):
+            toe, ankle, knee, hip = TOES[side], ANKLES[side], KNEES[side], HIPS[side]
+            delta = np.zeros((frames, 3))
+            weight = np.zeros(frames)
+            on = contact[p, :, side]
+            t = 0
+            while t < frames:
+                if not on[t]:
+                    t += 1
+                    continue
+                start = t
+                while t < frames and on[t]:
+                    t += 1
+                anchor = joints[p, start, toe, [0, 2]]
+                delta[start:t][:, [0, 2]] = anchor - joints[p, start:t, toe][:, [0, 2]]
+                weight[start:t] = 1.0
+                for k in range(1, params.pin_blend_frames + 1):  # ease out after the run
+                    if t - 1 + k < frames and not on[t - 1 + k]:
+                        w = 1 - k / (params.pin_blend_frames + 1)
+                        if w > weight[t - 1 + k]:
+                            weight[t - 1 + k] = w
+                            delta[t - 1 + k, [0, 2]] = anchor - joints[p, t - 1 + k, toe, [0, 2]]
+                for k in range(1, params.pin_blend_frames + 1):  # ease in before the run
+                    if start - k >= 0 and not on[start - k]:
+                        w = 1 - k / (params.pin_blend_frames + 1)
+                        if w > weight[start - k]:
+                            weight[start - k] = w
+                            delta[start - k, [0, 2]] = anchor - joints[p, start - k, toe, [0, 2]]
+            moved = weight > 0
+            if not moved.any():
+                continue
+            shift = delta * weight[:, None]
+            new_ankle = out[p, :, ankle] + shift
+            thigh, shin = lengths[p, :, knee - 1], lengths[p, :, ankle - 1]
+            new_knee, reached = _two_bone_knee(out[p, :, hip], new_ankle, out[p, :, knee], thigh, shin)
+            correction = reached - new_ankle  # zero unless the ankle was out of reach
+            out[p, moved, knee] = new_knee[moved]
+            out[p, moved, ankle] = reached[moved]
+            out[p, moved, toe] = (out[p, :, toe] + shift + correction)[moved]
+    return out
+
+
+# ------------------------------------------------------------------ entry point
+
+def project(joints: np.ndarray, fps: float = 30.0, params: ProjectionParams = ProjectionParams(),
+            contacts: np.ndarray | None = None) -> ProjectionResult:
+    """Project ``joints`` (P, T, 22, 3) (m, Y-up) toward plausibility; see the module docstring.
+
+    ``contacts`` (P, T, 2) optionally gives the toe contacts (e.g. the clip's own labels).
+    """
+    joints = check_joints(joints)
+    if params.method != "kinematic":
+        raise ValueError(f"projection method must be 'kinematic', got {params.method!r}")
+    began = time.perf_counter()
+    scene = scene_for(joints)
+    before = _diagnose(joints, fps, params, scene, contacts)
+    out = joints.copy()
+    for _ in range(params.iterations):
+        if params.fix_penetration and joints.shape[0] == 2:
+            out = _separate(out, params, scene)
+        if params.fix_ground:
+            out = _ground(out, fps, params, scene)
+        if params.fix_skate:
+            contact = contacts if contacts is not None else foot_contacts(out, fps, params)
+            out = _pin_feet(out, contact, params)
+    if params.fix_penetration and joints.shape[0] == 2:
+        out = _separate(out, params, scene)  # the last word: no penetration
+    after = _diagnose(out, fps, params, scene, contacts)
+    diagnostics = {
+        "method": params.method,
+        "penetration_before_m": before["penetration_m"], "penetration_after_m": after["penetration_m"],
+        "ground_before_mm": before["ground_mm"], "ground_after_mm": after["ground_mm"],
+        "skate_before_mm": before["skate_mm"], "skate_after_mm": after["skate_mm"],
+        "mean_displacement_m": float(np.linalg.norm(out - joints, axis=-1).mean()),
+        "max_bone_change_m": float(np.abs(bone_lengths(out) - bone_lengths(joints)).max()),
+        "seconds": round(time.perf_counter() - began, 4),
+    }
+    return ProjectionResult(out, diagnostics)
+
+
+def _diagnose(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Scene, contacts) -> dict:
+    _, poses = _evaluate(joints, scene)
+    frames = joints.shape[1]
+    depth = _deepest_between(scene, poses, frames)[0] if joints.shape[0] == 2 else np.zeros(frames)
+    lowest = _lowest(scene, poses, joints.shape[0])
+    contact = contacts if contacts is not None else foot_contacts(joints, fps, params)
+    return {"penetration_m": float(depth.max()), "ground_mm": float(np.abs(np.minimum(lowest, 0)).mean() * 1000),
+            "skate_mm": _skate_mm(joints, contact)}
+
+
+def params_from_dict(values: dict) -> ProjectionParams:
+    known = set(asdict(ProjectionParams()))
+    unknown = set(values) - known
+    if unknown:
+        raise ValueError(f"unknown projection parameters: {sorted(unknown)}")
+    return ProjectionParams(**values)
