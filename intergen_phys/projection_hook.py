@@ -80,5 +80,5 @@ class ProjectionHook:
             for p in range(2):
                 out[b, :, p] = joints_to_features(result.joints[p], keep_length=True)
             self.diagnostics[b].append({"step_index": int(k), "timestep": int(t), **result.diagnostics})
-        normalised = self.normalizer.normalize(out.reshape(batch, frames, 2 * FEATURE_DIM))
+        normalised = self.normalizer.normalize(out).reshape(batch, frames, 2 * FEATURE_DIM)
         return torch.from_numpy(normalised.astype(np.float32)).to(x0.device, x0.dtype)

@@ -5,7 +5,8 @@ run as one batched call (shared weights), everything under ``torch.inference_mod
 ``dtype=torch.bfloat16`` runs the network in bf16 (the DDIM arithmetic stays float32).
 
 Deterministic: the initial noise of prompt ``i`` comes from a generator seeded with
-``seed + i``, so a prompt's clip does not depend on the batch it was sampled in.
+``seed + i``, so a prompt's clip does not depend on the batch it was sampled in (bitwise for
+the same call; another batch split changes only float rounding, ~1e-7 m).
 """
 
 from __future__ import annotations

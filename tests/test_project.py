@@ -45,15 +45,20 @@ def test_known_overlap_is_removed_minimally():
 
 def test_ground_and_skate_are_fixed():
     frames = 30
-    sunk = standing(frames, offset=(0, -0.03, 0))
-    # Planted feet sliding at 0.15 m/s under a body that moves with them.
-    sliding = sunk + np.arange(frames)[:, None, None] * np.array([0.005, 0, 0])
+    body = standing(frames, offset=(0, -0.03, 0))  # 3 cm into the floor
+    # The left foot slides forward at 0.15 m/s under a still body (knee following halfway).
+    sliding = body.copy()
+    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, 0.005])
+    sliding[:, [7, 10]] += drag[:, None]
+    sliding[:, 4] += drag / 2
     result = project(sliding[None], 30.0)
     m = measure(result.joints, 30.0).metrics
     assert m["ground_penetrate_mm"] < 1.0
     d = result.diagnostics
-    # The rest pose's legs are nearly straight, so the pinned feet trail a little once out of reach.
-    assert d["skate_after_mm"] < 0.2 * d["skate_before_mm"]
+    assert d["skate_before_mm"] > 1.0 and d["skate_after_mm"] < 0.05 * d["skate_before_mm"]
+    # Pinned: the left toe stays where its contact began (the shin and thigh keep their lengths).
+    toe = result.joints[0, :, 10]
+    assert np.abs(toe[:, [0, 2]] - toe[0, [0, 2]]).max() < 1e-6
     assert np.abs(bone_lengths(result.joints) - bone_lengths(sliding[None])).max() < 1e-3
 
 

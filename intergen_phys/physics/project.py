@@ -2,7 +2,7 @@
 
 ``project(joints (P, T, 22, 3), fps)`` returns corrected joints and diagnostics.
 
-* ``method="kinematic"`` (the default and only one). Passes, repeated ``iterations`` times:
+* ``method="kinematic"`` (the default and only one). Passes, repeated ``iterations`` times, in the order 2, 3, 1 (so the last pass leaves all fixed):
 
   1. **Person-person penetration** - MuJoCo contacts between the persons give the deepest
      penetrating pair per frame, its depth and normal; both persons are translated apart
@@ -13,13 +13,16 @@
      (distance ~0) is allowed: a handshake's hands may meet, not pass through each other.
   2. **Ground** - each person is shifted vertically so that the lowest body point is on the
      floor when it is more than ``ground_tolerance_m`` (1 cm) below it, or more than
-     ``float_tolerance_m`` (5 mm) above it while a foot is planted (floating); flight phases
-     (no foot planted) are left alone.
+     ``float_tolerance_m`` (5 mm) above it while a foot is planted or for longer than
+     ``max_flight_s`` (0.4 s; floating); shorter flights with no foot planted (a running
+     stride, a hop) are left alone.
   3. **Foot skating** - during each detected contact (toe joint below ``contact_height_m``
-     and slower than ``contact_speed_mps``, or the clip's contact labels when given) the
+     and slower than ``contact_speed_mps``; or within ``planted_height_m`` of the floor and
+     slower than ``planted_speed_mps``, a foot on the ground that slides; or the clip's
+     contact labels when given) the
      toe and ankle are pinned horizontally to where the contact began, blended in and out
-     over ``pin_blend_frames``; the knee follows by two-bone IK with the clip's own thigh
-     and shin lengths.
+     over ``pin_blend_frames``, as far as the leg reaches; the knee follows by two-bone IK
+     with the clip's own thigh and shin lengths.
 
   Whole-person translations, pinned feet moved as one piece and two-bone IK keep every bone
   length as the clip has it, frame by frame.
@@ -55,12 +58,17 @@ class ProjectionParams:
     iterations: int = 2
     penetration_tolerance_m: float = 0.005
     separation_slack_m: float = 0.002
-    max_separation_steps: int = 6
+    max_separation_steps: int = 20
     smooth_sigma_frames: float = 2.0
     float_tolerance_m: float = 0.005
     ground_tolerance_m: float = 0.01
+    max_flight_s: float = 0.4
     contact_height_m: float = 0.03
     contact_speed_mps: float = 0.5
+    # A toe this close to the floor in adjacent frames and slower than this is on the ground
+    # and must not slide (it catches feet that skate, which a speed test would let through).
+    planted_height_m: float = 0.02
+    planted_speed_mps: float = 2.0
     pin_blend_frames: int = 2
     fix_penetration: bool = True
     fix_ground: bool = True
@@ -120,6 +128,12 @@ def _toe_speed(joints: np.ndarray, fps: float) -> np.ndarray:
     return speed
 
 
+def _on_the_ground(joints: np.ndarray, fps: float, params: ProjectionParams) -> np.ndarray:
+    """Toes within ``planted_height_m`` of the floor and slower than ``planted_speed_mps`` ``(P, T, 2)``."""
+    low = joints[:, :, list(TOES), 1] < params.planted_height_m
+    return low & (_toe_speed(joints, fps) < params.planted_speed_mps)
+
+
 def foot_contacts(joints: np.ndarray, fps: float, params: ProjectionParams) -> np.ndarray:
     """Toe contacts ``(P, T, 2)``: below ``contact_height_m`` and slower than ``contact_speed_mps``."""
     return (joints[:, :, list(TOES), 1] < params.contact_height_m) & (_toe_speed(joints, fps) < params.contact_speed_mps)
@@ -144,11 +158,16 @@ def _separate(joints: np.ndarray, params: ProjectionParams, scene: Scene) -> np.
             horizontal = to_yup(normal)
             horizontal[:, 1] = 0.0
             norm = np.linalg.norm(horizontal, axis=-1, keepdims=True)
-            # A vertical normal (one person above the other) still separates sideways along the pair's line.
-            between = joints[1, :, 0] - joints[0, :, 0]
+            horizontal = horizontal / np.maximum(norm, 1e-12)
+            # The pelvis-to-pelvis line is the fallback: for a vertical normal (one person above
+            # the other), and when a deep overlap's normal points back across (its sign is
+            # ambiguous inside the other body and would make the push oscillate).
+            between = moved[1, :, 0] - moved[0, :, 0]
             between[:, 1] = 0.0
-            fallback = between / np.maximum(np.linalg.norm(between, axis=-1, keepdims=True), 1e-9)
-            direction = np.where(norm > 1e-6, horizontal / np.maximum(norm, 1e-12), fallback)
+            length = np.linalg.norm(between, axis=-1, keepdims=True)
+            between = np.where(length > 1e-6, between / np.maximum(length, 1e-12), [1.0, 0.0, 0.0])
+            agrees = (horizontal * between).sum(-1, keepdims=True) > 0
+            direction = np.where((norm > 1e-6) & agrees, horizontal, between)
             push = (depth + params.separation_slack_m)[:, None] / 2 * direction
             off[bad] += push[bad]
         if smooth and params.smooth_sigma_frames > 0:
@@ -175,34 +194,60 @@ def _ground(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Sce
     # Within the tolerances the capsule body's sole is as good as the data (a captured clip's
     # lowest point scatters by about a centimetre around the floor): leave those frames alone.
     shift = np.where(lowest < -params.ground_tolerance_m, -lowest, 0.0)
-    floating = (lowest > params.float_tolerance_m) & planted
+    above = lowest > params.float_tolerance_m
+    floating = above & (planted | _long_runs(above, int(round(params.max_flight_s * fps))))
     shift = np.where(floating, -lowest, shift)
     out = joints.copy()
     out[..., 1] += shift[:, :, None]
     return out
 
 
-def _two_bone_knee(hip: np.ndarray, ankle: np.ndarray, knee_hint: np.ndarray, thigh: np.ndarray, shin: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Knee positions for hip->ankle reaching with the given lengths, bending toward the hint.
+def _reachable_fraction(hip: np.ndarray, ankle: np.ndarray, shift: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Largest ``a`` in [0, 1] with ``|ankle + a shift - hip| <= reach`` (per frame).
 
-    Returns ``(knee, ankle)``; an ankle out of reach is pulled in along the hip->ankle line.
+    The original ankle is within reach (its own bone lengths), so a solution exists; the
+    pinned foot then stops where the leg runs out instead of being lifted toward the hip.
     """
     d = ankle - hip
-    dist = np.linalg.norm(d, axis=-1, keepdims=True)
-    reach = (thigh + shin)[..., None] * 0.9999
-    ankle = np.where(dist > reach, hip + d / np.maximum(dist, 1e-12) * reach, ankle)
+    a2 = (shift * shift).sum(-1)
+    b = 2 * (d * shift).sum(-1)
+    c = (d * d).sum(-1) - reach**2  # <= 0
+    disc = np.sqrt(np.clip(b * b - 4 * a2 * c, 0, None))
+    root = np.where(a2 > 1e-18, (-b + disc) / (2 * np.maximum(a2, 1e-18)), 1.0)
+    return np.clip(root, 0.0, 1.0)
+
+
+def _long_runs(mask: np.ndarray, longest: int) -> np.ndarray:
+    """Frames of ``mask`` (P, T) inside runs of consecutive True longer than ``longest`` frames."""
+    out = np.zeros_like(mask)
+    for p in range(mask.shape[0]):
+        t = 0
+        while t < mask.shape[1]:
+            if mask[p, t]:
+                start = t
+                while t < mask.shape[1] and mask[p, t]:
+                    t += 1
+                if t - start > longest:
+                    out[p, start:t] = True
+            else:
+                t += 1
+    return out
+
+
+def _two_bone_knee(hip: np.ndarray, ankle: np.ndarray, knee_hint: np.ndarray, thigh: np.ndarray, shin: np.ndarray
+                   ) -> np.ndarray:
+    """Knee positions for a hip->ankle reach (within ``thigh + shin``), bending toward the hint."""
     d = ankle - hip
-    dist = np.linalg.norm(d, axis=-1, keepdims=True)
-    axis = d / np.maximum(dist, 1e-12)
+    dist = np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+    axis = d / dist
     # distance from hip along the axis to the knee's foot point, and the knee's offset from the axis
-    along = (dist**2 + thigh[..., None] ** 2 - shin[..., None] ** 2) / (2 * np.maximum(dist, 1e-12))
+    along = (dist**2 + thigh[..., None] ** 2 - shin[..., None] ** 2) / (2 * dist)
     height = np.sqrt(np.clip(thigh[..., None] ** 2 - along**2, 0, None))
     bend = knee_hint - hip
     bend = bend - (bend * axis).sum(-1, keepdims=True) * axis
     bend_norm = np.linalg.norm(bend, axis=-1, keepdims=True)
     forward = np.where(bend_norm > 1e-9, bend / np.maximum(bend_norm, 1e-12), 0.0)
-    return hip + axis * along + forward * height, ankle
+    return hip + axis * along + forward * height
 
 
 def _pin_feet(joints: np.ndarray, contact: np.ndarray, params: ProjectionParams) -> np.ndarray:
@@ -242,14 +287,14 @@ def _pin_feet(joints: np.ndarray, contact: np.ndarray, params: ProjectionParams)
             moved = weight > 0
             if not moved.any():
                 continue
-            shift = delta * weight[:, None]
-            new_ankle = out[p, :, ankle] + shift
             thigh, shin = lengths[p, :, knee - 1], lengths[p, :, ankle - 1]
-            new_knee, reached = _two_bone_knee(out[p, :, hip], new_ankle, out[p, :, knee], thigh, shin)
-            correction = reached - new_ankle  # zero unless the ankle was out of reach
+            shift = delta * weight[:, None]
+            shift *= _reachable_fraction(out[p, :, hip], out[p, :, ankle], shift, (thigh + shin) * 0.9999)[:, None]
+            new_ankle = out[p, :, ankle] + shift
+            new_knee = _two_bone_knee(out[p, :, hip], new_ankle, out[p, :, knee], thigh, shin)
             out[p, moved, knee] = new_knee[moved]
-            out[p, moved, ankle] = reached[moved]
-            out[p, moved, toe] = (out[p, :, toe] + shift + correction)[moved]
+            out[p, moved, ankle] = new_ankle[moved]
+            out[p, moved, toe] = (out[p, :, toe] + shift)[moved]
     return out
 
 
@@ -268,16 +313,18 @@ def project(joints: np.ndarray, fps: float = 30.0, params: ProjectionParams = Pr
     scene = scene_for(joints)
     before = _diagnose(joints, fps, params, scene, contacts)
     out = joints.copy()
+    # Heights first, then feet (pinning moves feet and knees horizontally; contacts are found on
+    # the grounded motion), then the horizontal separation, which changes neither.
     for _ in range(params.iterations):
-        if params.fix_penetration and joints.shape[0] == 2:
-            out = _separate(out, params, scene)
         if params.fix_ground:
             out = _ground(out, fps, params, scene)
         if params.fix_skate:
-            contact = contacts if contacts is not None else foot_contacts(out, fps, params)
+            contact = foot_contacts(out, fps, params) | _on_the_ground(out, fps, params)
+            if contacts is not None:
+                contact |= contacts
             out = _pin_feet(out, contact, params)
-    if params.fix_penetration and joints.shape[0] == 2:
-        out = _separate(out, params, scene)  # the last word: no penetration
+        if params.fix_penetration and joints.shape[0] == 2:
+            out = _separate(out, params, scene)
     after = _diagnose(out, fps, params, scene, contacts)
     diagnostics = {
         "method": params.method,

@@ -35,6 +35,9 @@ class MiniLMTextEncoder(TextEncoder):
     def __init__(self, device: str | torch.device = "cpu") -> None:
         os.environ.setdefault("HF_HUB_OFFLINE", "1")  # never reach for the network
         from transformers import AutoModel, AutoTokenizer
+        from transformers.utils import logging as hf_logging
+
+        hf_logging.disable_progress_bar()  # no "Loading weights" bar on every run
 
         path = _model_dir()
         self.device = torch.device(device)

@@ -1,0 +1,107 @@
+"""Does physics-projected sampling help? Sample a fixed set of prompts x seeds with the shipped
+demo checkpoint, without projection and with several schedules, audit everything, and write
+a table (Markdown + JSON); also project captured CMU clips and report how little they change.
+
+    python scripts/eval_projection.py [--out out/eval_projection] [--frames 120]
+
+Everything is measured in this one run (wall times relative to plain sampling, same prompts
+and seeds). The prompts are PROMPTS below; prompt i of seed group s uses seed 1000*s + i.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from intergen_phys.audit import audit_clip
+from intergen_phys.fileio import atomic_write_text
+from intergen_phys.physics.project import project
+from intergen_phys.sample import Sampler
+
+PROMPTS = [
+    "two people walk toward each other and shake hands",
+    "two people walk side by side",
+    "one person walks toward the other, who stands still",
+    "two people run past each other",
+    "the first person: walk; the second person: run",
+    "the first person: jump; the second person: walk",
+    "one person does this: walk, while another person nearby does this: slow walk",
+    "two people walk toward each other and stop face to face",
+]
+SEEDS = 4
+SCHEDULES = ["none", "end4", "end8", "every10"]
+METRICS = ["penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "skate_ratio", "float_mm",
+           "ground_penetrate_mm", "skate_mm"]
+CAPTURED = [["pairs/18_01.bvh", "pairs/19_01.bvh"], ["single/07_01.bvh"], ["single/12_02.bvh"],
+            ["single/09_02.bvh"], ["single/13_11.bvh"]]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/eval_projection")
+    parser.add_argument("--frames", type=int, default=120)
+    parser.add_argument("--cmu", default=str(Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"))
+    args = parser.parse_args()
+    out = Path(args.out)
+    sampler = Sampler.from_checkpoint()
+    rows = {}
+    for schedule in SCHEDULES:
+        began = time.perf_counter()
+        clips = []
+        for seed in range(SEEDS):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
+            clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, project=schedule, batch_size=8)
+        seconds = time.perf_counter() - began
+        audits = [audit_clip(c).metrics for c in clips]
+        row = {k: float(np.mean([a[k] for a in audits])) for k in METRICS}
+        displacement = [np.mean([s["mean_displacement_m"] for s in c.meta["projection"]["steps"]])
+                        for c in clips if "projection" in c.meta]
+        row["mean_displacement_m"] = float(np.mean(displacement)) if displacement else 0.0
+        row["seconds"] = seconds
+        row["clips"] = len(clips)
+        rows[schedule] = row
+        print(f"{schedule:8s} {seconds:6.1f} s " + " ".join(f"{k}={row[k]:.4f}" for k in METRICS))
+    plain = rows["none"]["seconds"]
+    for row in rows.values():
+        row["wall_time_vs_plain"] = row["seconds"] / plain
+
+    captured = {}
+    cmu = Path(args.cmu)
+    if cmu.is_dir():
+        from intergen_phys.formats.convert import load_any
+
+        for files in CAPTURED:
+            clip = load_any([cmu / f for f in files])
+            result = project(clip.joints, clip.fps)
+            name = "+".join(Path(f).stem for f in files)
+            captured[name] = {k: result.diagnostics[k] for k in
+                              ("mean_displacement_m", "max_bone_change_m", "penetration_before_m",
+                               "penetration_after_m", "seconds")}
+
+    lines = [f"Demo checkpoint, {len(PROMPTS)} prompts x {SEEDS} seeds = {len(PROMPTS) * SEEDS} clips of "
+             f"{args.frames} frames per schedule (scripts/eval_projection.py, one run).", "",
+             "| schedule | " + " | ".join(METRICS) + " | mean displacement (m) | wall time vs plain |",
+             "|---" * (len(METRICS) + 3) + "|"]
+    for name, row in rows.items():
+        lines.append(f"| {name} | " + " | ".join(f"{row[k]:.4f}" for k in METRICS)
+                     + f" | {row['mean_displacement_m']:.4f} | {row['wall_time_vs_plain']:.2f}x |")
+    if captured:
+        lines += ["", "Captured CMU clips through the default projection:", "",
+                  "| clip | mean displacement (m) | max bone-length change (m) | penetration before -> after (m) |",
+                  "|---|---|---|---|"]
+        for name, d in captured.items():
+            lines.append(f"| {name} | {d['mean_displacement_m']:.4f} | {d['max_bone_change_m']:.2e} | "
+                         f"{d['penetration_before_m']:.4f} -> {d['penetration_after_m']:.4f} |")
+    table = "\n".join(lines) + "\n"
+    atomic_write_text(out / "table.md", table)
+    atomic_write_text(out / "results.json", json.dumps({"schedules": rows, "captured": captured,
+                                                        "prompts": PROMPTS, "seeds": SEEDS,
+                                                        "frames": args.frames}, indent=1) + "\n")
+    print(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,36 @@
+"""Write the shipped demo checkpoint (intergen_phys/assets/demo.pt) from a training run.
+
+Keeps the weights (float16, to stay well under 25 MB), config, text encoder and normaliser;
+drops the optimiser and other training state.
+
+    python scripts/export_demo_checkpoint.py RUN/model.pt [--out intergen_phys/assets/demo.pt]
+"""
+
+import argparse
+from pathlib import Path
+
+import torch
+
+from intergen_phys.model.checkpoint import build_model, read_checkpoint, save_checkpoint
+from intergen_phys.normalizer import Normalizer
+
+DEFAULT_OUT = Path(__file__).resolve().parents[1] / "intergen_phys" / "assets" / "demo.pt"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint")
+    parser.add_argument("--out", default=str(DEFAULT_OUT))
+    args = parser.parse_args()
+    data = read_checkpoint(args.checkpoint)
+    model = build_model(data, args.checkpoint)
+    norm = Normalizer(data["normalizer"]["mean"].numpy(), data["normalizer"]["std"].numpy())
+    info = dict(data.get("info") or {})
+    if "training" in data:
+        info["steps"] = data["training"]["step"]
+    save_checkpoint(args.out, model, data["text_encoder"]["name"], norm, info=info, weights_dtype=torch.float16)
+    print(f"{args.out}: {Path(args.out).stat().st_size / 1e6:.1f} MB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,107 @@
+"""Sampling: determinism, batching, bf16, projection, the CLI and its errors (tiny random checkpoints)."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from intergen_phys.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from intergen_phys.errors import IntergenPhysError
+from intergen_phys.formats.clip import load_clip
+from intergen_phys.model.checkpoint import load_any, save_checkpoint
+from intergen_phys.model.denoiser import InterDenoiser, preset
+from intergen_phys.normalizer import Normalizer
+from intergen_phys.sample import Sampler, demo_checkpoint_path, read_prompts_file
+
+
+@pytest.fixture
+def tiny_checkpoint(tmp_path):
+    torch.manual_seed(0)
+    model = InterDenoiser(preset("tiny", text_dim=32))
+    with torch.no_grad():
+        for p in model.parameters():
+            p.normal_(0, 0.05)
+    path = tmp_path / "tiny.pt"
+    save_checkpoint(path, model, "tiny", Normalizer(np.zeros(262), np.full(262, 0.1)))
+    return path
+
+
+def _sampler(path, **kw):
+    return Sampler.from_checkpoint(path, **kw)
+
+
+def test_deterministic_and_batch_independent(tiny_checkpoint):
+    sampler = _sampler(tiny_checkpoint)
+    a = sampler.sample(["two people hug", "one pushes the other"], frames=16, steps=5, seed=3)
+    again = sampler.sample(["two people hug", "one pushes the other"], frames=16, steps=5, seed=3)
+    assert all(np.array_equal(x.joints, y.joints) for x, y in zip(a, again))  # bitwise for the same call
+    b = sampler.sample(["two people hug", "one pushes the other"], frames=16, steps=5, seed=3, batch_size=1)
+    # Another batch split changes only float rounding (BLAS kernels differ by batch size).
+    assert all(np.allclose(x.joints, y.joints, atol=1e-5) for x, y in zip(a, b))
+    c = sampler.sample(["two people hug"], frames=16, steps=5, seed=4)
+    assert not np.array_equal(a[0].joints, c[0].joints)
+    assert a[0].joints.shape == (2, 16, 22, 3) and a[0].features.shape == (2, 16, 262) and a[0].fps == 30.0
+    assert a[0].meta["seed"] == 3 and a[1].meta["seed"] == 4
+
+
+def test_bf16_close_to_fp32(tiny_checkpoint):
+    fp32 = _sampler(tiny_checkpoint).sample(["wave"], frames=16, steps=5)[0]
+    bf16 = _sampler(tiny_checkpoint, dtype=torch.bfloat16).sample(["wave"], frames=16, steps=5)[0]
+    assert bf16.meta["dtype"] == "bfloat16"
+    assert np.abs(bf16.joints - fp32.joints).mean() < 0.05
+
+
+def test_projected_sampling_is_deterministic(tiny_checkpoint):
+    sampler = _sampler(tiny_checkpoint)
+    a = sampler.sample(["two people dance"], frames=16, steps=5, project="end2")[0]
+    b = sampler.sample(["two people dance"], frames=16, steps=5, project="end2")[0]
+    assert np.array_equal(a.joints, b.joints)
+    steps = a.meta["projection"]["steps"]
+    assert [s["step_index"] for s in steps] == [1, 0]
+    assert {"penetration_before_m", "penetration_after_m", "mean_displacement_m"} <= set(steps[0])
+
+
+def test_cli_sample_and_errors(tiny_checkpoint, tmp_path, capsys):
+    out = tmp_path / "one.npz"
+    assert main(["sample", "two people bow", "--checkpoint", str(tiny_checkpoint), "--frames", "12", "--steps", "3",
+                 "--out", str(out)]) == EXIT_OK
+    assert load_clip(out).text == "two people bow"
+    prompts = tmp_path / "prompts.txt"
+    prompts.write_text("# a comment\nfirst prompt\n\nsecond prompt\n")
+    assert read_prompts_file(prompts) == ["first prompt", "second prompt"]
+    folder = tmp_path / "many"
+    assert main(["sample", "--batch-file", str(prompts), "--checkpoint", str(tiny_checkpoint), "--frames", "12",
+                 "--steps", "3", "--out", str(folder)]) == EXIT_OK
+    assert len(list(folder.glob("*.npz"))) == 2
+    (tmp_path / "empty.txt").write_text("\n# nothing\n")
+    cases = [
+        (["sample", "x", "--checkpoint", str(tmp_path / "missing.pt"), "--out", str(tmp_path / "a.npz")], "not found"),
+        (["sample", "--batch-file", str(tmp_path / "empty.txt"), "--checkpoint", str(tiny_checkpoint),
+          "--out", str(tmp_path / "b")], "no prompts"),
+        (["sample", "   ", "--checkpoint", str(tiny_checkpoint), "--out", str(tmp_path / "c.npz")], "empty"),
+        (["sample", "a", "b", "--checkpoint", str(tiny_checkpoint), "--out", str(tmp_path / "d.npz")], "folder"),
+        (["sample", "a", "--checkpoint", str(tiny_checkpoint), "--project", "soon", "--out", str(tmp_path / "e.npz")],
+         "--project"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == EXIT_BAD_INPUT
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "a.npz").exists() and not (tmp_path / "c.npz").exists()
+
+
+def test_wrong_text_width_is_refused(tmp_path):
+    model = InterDenoiser(preset("tiny", text_dim=100))
+    path = tmp_path / "w.pt"
+    save_checkpoint(path, model, "minilm", Normalizer(np.zeros(262), np.ones(262)))
+    with pytest.raises(IntergenPhysError, match="384-d"):
+        Sampler(load_any(path))
+
+
+def test_shipped_demo_checkpoint_samples(tmp_path):
+    path = demo_checkpoint_path()
+    assert path.is_file() and path.stat().st_size < 25e6
+    clip = Sampler.from_checkpoint().sample(["two people walk toward each other"], frames=30, steps=10)[0]
+    assert clip.joints.shape == (2, 30, 22, 3) and np.isfinite(clip.joints).all()
+    info = json.loads(json.dumps(clip.meta))["model"]
+    assert info["steps"] > 0
