@@ -112,6 +112,42 @@ def minimal_rotation(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     return rot
 
 
+def matrix_to_quaternion(matrices: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(..., 4)`` ``(w, x, y, z)`` of rotation matrices ``(..., 3, 3)``.
+
+    Shepperd's method, vectorised: each matrix uses the largest of the four candidate
+    denominators, so no case divides by a small number. ``w >= 0``.
+    """
+    m = np.asarray(matrices, dtype=np.float64)
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    trace = np.stack([m00 + m11 + m22, m00 - m11 - m22, -m00 + m11 - m22, -m00 - m11 + m22], -1)
+    case = trace.argmax(-1)
+    q = np.empty(m.shape[:-2] + (4,))
+    r = np.sqrt(np.maximum(1.0 + np.take_along_axis(trace, case[..., None], -1)[..., 0], 1e-300))
+    inv = 0.5 / r
+    d21, d02, d10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    s21, s02, s10 = m[..., 2, 1] + m[..., 1, 2], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 0] + m[..., 0, 1]
+    candidates = [
+        (0.5 * r, d21 * inv, d02 * inv, d10 * inv),
+        (d21 * inv, 0.5 * r, s10 * inv, s02 * inv),
+        (d02 * inv, s10 * inv, 0.5 * r, s21 * inv),
+        (d10 * inv, s02 * inv, s21 * inv, 0.5 * r),
+    ]
+    for k, values in enumerate(candidates):
+        pick = case == k
+        for i, v in enumerate(values):
+            q[..., i] = np.where(pick, v, q[..., i]) if k else v
+    q *= np.where(q[..., :1] < 0, -1.0, 1.0)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _det3(m: np.ndarray) -> np.ndarray:
+    """Determinants of ``(..., 3, 3)`` matrices by the rule of Sarrus (vectorised, no LAPACK calls)."""
+    return (m[..., 0, 0] * (m[..., 1, 1] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 1])
+            - m[..., 0, 1] * (m[..., 1, 0] * m[..., 2, 2] - m[..., 1, 2] * m[..., 2, 0])
+            + m[..., 0, 2] * (m[..., 1, 0] * m[..., 2, 1] - m[..., 1, 1] * m[..., 2, 0]))
+
+
 def kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Least-squares rotations ``(..., 3, 3)`` with ``R @ source_k ≈ target_k`` for K vectors.
 
@@ -120,7 +156,7 @@ def kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     """
     cov = np.swapaxes(target, -1, -2) @ source
     u, _, vt = np.linalg.svd(cov)
-    d = np.sign(np.linalg.det(u @ vt))
+    d = np.sign(_det3(u) * _det3(vt))
     fix = np.ones(d.shape + (3,))
     fix[..., 2] = d
     return (u * fix[..., None, :]) @ vt

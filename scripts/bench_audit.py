@@ -97,10 +97,13 @@ def main() -> None:
     except ImportError as err:
         print(f"  mesh baseline skipped: {err} (pip install -e '.[bench]')")
         return
-    print(f"  mesh baseline (trimesh capsules + python-fcl, collision check only): {mesh_time * 1000:7.1f} ms "
-          f"{frames / mesh_time:8.0f} frames/s, {hits} frames in collision")
-    print(f"  MuJoCo contacts vs mesh baseline: {mesh_time / t_poses:.1f}x faster for the collision step, "
-          f"whole audit {mesh_time / total:.1f}x the baseline's collision step alone")
+    with_mesh = total - t_poses + mesh_time
+    print(f"  mesh baseline collision (trimesh capsule meshes + python-fcl): {mesh_time * 1000:7.1f} ms, "
+          f"{hits} frames in collision")
+    print(f"  the same audit with the mesh collision step: {with_mesh * 1000:7.1f} ms "
+          f"{frames / with_mesh:8.0f} frames/s")
+    print(f"  ratio: MuJoCo audit {with_mesh / total:.1f}x faster overall, "
+          f"{mesh_time / t_poses:.1f}x faster in the collision step")
 
 
 if __name__ == "__main__":

@@ -48,27 +48,31 @@ def geom_capsules(model: mujoco.MjModel, geom_xpos: np.ndarray, geom_xmat: np.nd
     return centre - axis, centre + axis, model.geom_size[geoms, 0].copy()
 
 
-def min_pair_distance(a: tuple, b: tuple, candidates: int = 32, tolerance: float = 0.005,
+def min_pair_distance(a: tuple, b: tuple, candidates: int = 16, tolerance: float = 0.005,
                       relative: float = 0.05) -> np.ndarray:
     """Per-frame minimum distance (m) between two sets of capsules ``(p (T,G,3), q, r (G,))``.
 
-    Without evaluating every pair: a pair's distance is at least its bounding-sphere bound
-    ``|c1 - c2| - h1 - h2 - r1 - r2``. The ``candidates`` pairs with the smallest bounds are
+    Without evaluating every pair: a pair's distance is at least the gap between the
+    capsules' axis-aligned boxes. The ``candidates`` pairs with the smallest bounds are
     measured exactly; the true minimum lies between the next bound and the best of them, so
     frames where that interval is wider than ``tolerance`` (m) or ``relative`` times the
     distance are measured against every pair. The result is within that tolerance of the
     exact minimum: 5 mm for persons up to 10 cm apart, 5 % beyond.
     """
-    (pa, qa, ra), (pb, qb, rb) = a, b
-    ca, cb = (pa + qa) / 2, (pb + qb) / 2
-    ha, hb = np.linalg.norm(qa - pa, axis=-1) / 2, np.linalg.norm(qb - pb, axis=-1) / 2  # (T, G)
-    bound = (np.linalg.norm(ca[:, :, None] - cb[:, None], axis=-1)
-             - (ha + ra)[:, :, None] - (hb + rb)[:, None]).reshape(ca.shape[0], -1)  # (T, Ga*Gb)
+    (pa, qa, ra), (pb, qb, rb) = (tuple(np.asarray(x, dtype=np.float32) for x in c) for c in (a, b))
+    # Axis-aligned boxes around each capsule; the gap between two boxes bounds their distance
+    # from below (boxes that overlap bound nothing: those pairs rank first as candidates).
+    lo_a, hi_a = np.minimum(pa, qa) - ra[:, None], np.maximum(pa, qa) + ra[:, None]
+    lo_b, hi_b = np.minimum(pb, qb) - rb[:, None], np.maximum(pb, qb) + rb[:, None]
+    gap = np.maximum(np.maximum(lo_b[:, None] - hi_a[:, :, None], lo_a[:, :, None] - hi_b[:, None]), 0.0)
+    box = np.sqrt((gap * gap).sum(-1))
+    bound = np.where(box > 0, box, -np.inf).reshape(pa.shape[0], -1)  # (T, Ga*Gb)
+
     k = min(candidates, bound.shape[1] - 1)
     order = np.argpartition(bound, k, axis=1)
     pick = order[:, :k]
-    ia, ib = np.divmod(pick, cb.shape[1])
-    rows = np.arange(ca.shape[0])[:, None]
+    ia, ib = np.divmod(pick, pb.shape[1])
+    rows = np.arange(pa.shape[0])[:, None]
     t = lambda x: torch.as_tensor(x, dtype=torch.float32)  # noqa: E731  (mm precision is plenty)
     exact = capsule_distance(t(pa[rows, ia]), t(qa[rows, ia]), t(ra[ia]), t(pb[rows, ib]), t(qb[rows, ib]),
                              t(rb[ib])).numpy().min(axis=1)

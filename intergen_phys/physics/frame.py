@@ -24,6 +24,12 @@ def to_yup(points: np.ndarray) -> np.ndarray:
     return np.asarray(points)[..., [1, 2, 0]]
 
 
+_PERM = [2, 0, 1]  # row i of YUP_TO_ZUP has its 1 in column _PERM[i]
+
+
 def rotations_to_zup(matrices: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` expressed in MuJoCo's frame: ``P R P^T``."""
-    return YUP_TO_ZUP @ np.asarray(matrices) @ YUP_TO_ZUP.T
+    """Rotation matrices ``(..., 3, 3)`` expressed in MuJoCo's frame: ``P R P^T``.
+
+    ``P`` is a permutation, so ``(P R P^T)[i, j] = R[perm[i], perm[j]]``: an index shuffle.
+    """
+    return np.asarray(matrices)[..., _PERM, :][..., :, _PERM]

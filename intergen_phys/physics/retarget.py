@@ -13,18 +13,12 @@ each person's median lengths); :func:`fk_error` measures it.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import ClipError
-from ..rotations import inverse_kinematics
+from ..rotations import inverse_kinematics, matrix_to_quaternion
 from ..skeleton import NUM_JOINTS
 from .frame import rotations_to_zup, to_yup, to_zup
 from .scene import HELPER_CHILDREN, Scene, build_scene, clip_bone_lengths, run_poses
-
-
-def _quats(matrices: np.ndarray) -> np.ndarray:
-    flat = matrices.reshape(-1, 3, 3)
-    return Rotation.from_matrix(flat).as_quat(scalar_first=True).reshape(matrices.shape[:-2] + (4,))
 
 
 def check_joints(joints: np.ndarray, source: str | None = None) -> np.ndarray:
@@ -57,7 +51,7 @@ def retarget(scene: Scene, joints: np.ndarray) -> np.ndarray:
     local, attach = inverse_kinematics(joints.reshape(-1, NUM_JOINTS, 3), offsets, exact_children=True)
     helpers = list(HELPER_CHILDREN)
     # One conversion for all rotations: slots 0..21 = local (0 = global root), then helpers.
-    quats = _quats(rotations_to_zup(np.concatenate([local, attach[:, helpers]], axis=1)))
+    quats = matrix_to_quaternion(rotations_to_zup(np.concatenate([local, attach[:, helpers]], axis=1)))
     quats = quats.reshape(persons, frames, -1, 4)
     for p in range(persons):
         r = scene.root_qpos[p]
