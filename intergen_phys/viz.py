@@ -135,6 +135,8 @@ def render_clip(clip: Clip, out: str | Path, width: int = 480, height: int = 360
     fps = fps or (min(clip.fps, 15.0) if suffix == ".gif" else clip.fps)
     stride = max(1, int(round(clip.fps / fps)))
     used = backend
+    if backend == "auto" and os.environ.get("MUJOCO_GL", "glfw") == "glfw" and not os.environ.get("DISPLAY"):
+        backend = "matplotlib"  # mujoco was imported for a window system that is not there
     if backend in ("auto", "mujoco"):
         try:
             images = _frames_mujoco(clip, width, height, stride)

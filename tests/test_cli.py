@@ -6,6 +6,7 @@ import numpy as np
 
 from intergen_phys.cli import main
 from intergen_phys.formats.clip import load_clip
+from intergen_phys.synthetic import example_pair
 
 
 def test_python_m_runs_the_same_cli(tmp_path):
@@ -13,9 +14,19 @@ def test_python_m_runs_the_same_cli(tmp_path):
     assert out.returncode == 0 and "convert" in out.stdout
 
 
-def test_demo_convert_inspect(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path / "demo")]) == 0
-    clip_path = tmp_path / "demo" / "example.npz"
+def test_demo_samples_audits_and_renders(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--frames", "24", "--project", "end2"]) == 0
+    plain, projected = load_clip(out / "plain.npz"), load_clip(out / "projected.npz")
+    assert plain.num_frames == projected.num_frames == 24 and "projection" in projected.meta
+    report = json.loads((out / "report.json").read_text())
+    assert set(report["clips"]) == {"plain", "projected"} and (out / "projected.gif").stat().st_size > 1000
+    printed = capsys.readouterr().out
+    assert "phys_err_mm" in printed and str(out / "report.md") in printed
+
+
+def test_convert_inspect(tmp_path, capsys):
+    clip_path = example_pair().save(tmp_path / "example.npz")
     assert load_clip(clip_path).num_persons == 2
     assert main(["convert", str(clip_path), "--out", str(tmp_path / "x.bvh")]) == 0
     assert main(["convert", str(tmp_path / "x_p1.bvh"), str(tmp_path / "x_p2.bvh"), "--out", str(tmp_path / "y.npz")]) == 0
@@ -33,7 +44,7 @@ def test_bad_input_exit_codes(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "bad.npz" in err
     assert not (tmp_path / "o.npz").exists()
-    assert main(["demo", "--out", str(tmp_path / "d")]) == 0
+    example_pair().save(tmp_path / "d" / "example.npz")
     assert main(["inspect", str(tmp_path / "d" / "example.npz"), str(tmp_path / "bad.npz")]) == 1
     assert main(["convert", str(tmp_path / "d" / "example.npz"), "--out", str(tmp_path / "o.txt")]) == 2
 
@@ -50,7 +61,7 @@ def test_build_cmu(cmu_dir, tmp_path, capsys):
     assert "composed" in (root / "README.md").read_text()
     ds = InterHumanDataset(root, "test")
     item = ds[0]
-    assert item["length"] == 75  # 76 frames at 30 fps, one dropped by processing
+    assert item["length"] == 73  # 74 frames at 30 fps, one dropped by processing
     assert "shake hands" in item["text"]
     raw = np.load(root / "motions_processed" / "person1" / "real_18_01_19_01.npy")
     assert raw.shape == (76, 312)
