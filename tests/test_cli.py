@@ -64,4 +64,4 @@ def test_build_cmu(cmu_dir, tmp_path, capsys):
     assert item["length"] == 73  # 74 frames at 30 fps, one dropped by processing
     assert "shake hands" in item["text"]
     raw = np.load(root / "motions_processed" / "person1" / "real_18_01_19_01.npy")
-    assert raw.shape == (76, 312)
+    assert raw.shape == (74, 312)
