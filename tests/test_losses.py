@@ -36,7 +36,7 @@ def test_full_training_path_matches_reference(case, reference):
     model = InterDenoiser(DenoiserConfig(latent_dim=64, ff_size=128, num_layers=2, num_heads=4, dropout=0.0,
                                          text_dim=768)).eval()
     load_official_denoiser(model, {k[6:]: torch.from_numpy(den[k]) for k in den.files if k.startswith("param/")})
-    from intergen_phys.model.diffusion import Schedule, q_sample
+    from intergen_phys.model.diffusion import q_sample
     target = torch.from_numpy(ref["target"])
     b, t = target.shape[:2]
     x_t = q_sample(target.reshape(b, t, -1), torch.from_numpy(ref["full/t"]), torch.from_numpy(ref["full/noise"]))

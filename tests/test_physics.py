@@ -10,7 +10,7 @@ import pytest
 from intergen_phys.errors import ClipError
 from intergen_phys.physics.metrics import MetricParams, measure
 from intergen_phys.physics.retarget import fk_error, retarget, scene_for
-from intergen_phys.physics.scene import SEGMENTS, build_scene, shipped_xml
+from intergen_phys.physics.scene import SEGMENTS, shipped_xml
 from intergen_phys.skeleton import REST_OFFSETS, rest_pose
 from intergen_phys.synthetic import example_pair
 

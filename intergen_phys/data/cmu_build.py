@@ -137,7 +137,7 @@ def build_cmu(
             bad.append((path.stem, str(err)))
     names = sorted(singles)
     composed: list[str] = []
-    for i, name in enumerate(tqdm(names, desc="composed pairs", leave=False)):
+    for name in tqdm(names, desc="composed pairs", leave=False):
         others = [n for n in names if n != name]
         for partner in rng.choice(others, size=min(partners_per_trial, len(others)), replace=False):
             frames = min(singles[name].shape[0], singles[partner].shape[0])

@@ -45,7 +45,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from ..skeleton import bone_lengths
 from .frame import to_yup
-from .retarget import check_joints, joints_from_bodies, retarget, scene_for
+from .retarget import check_joints, retarget, scene_for
 from .scene import PoseResult, Scene, run_poses
 from .capsules import geom_capsules
 
