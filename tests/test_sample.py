@@ -105,3 +105,26 @@ def test_shipped_demo_checkpoint_samples(tmp_path):
     assert clip.joints.shape == (2, 30, 22, 3) and np.isfinite(clip.joints).all()
     info = json.loads(json.dumps(clip.meta))["model"]
     assert info["steps"] > 0
+
+
+def test_cli_samples_from_an_official_layout_checkpoint(tmp_path, capsys):
+    from intergen_phys.text.clip import find_bpe_vocab
+    from intergen_phys.text.base import TextError
+    from official_layout import official_checkpoint, random_clip_model, random_denoiser
+
+    try:
+        find_bpe_vocab()
+    except TextError as err:
+        pytest.skip(str(err))
+    ckpt = tmp_path / "intergen.ckpt"
+    official_checkpoint(ckpt, random_denoiser(), random_clip_model())
+    np.save(tmp_path / "global_mean.npy", np.zeros(262, dtype=np.float32))
+    np.save(tmp_path / "global_std.npy", np.full(262, 0.1, dtype=np.float32))
+    out = tmp_path / "official.npz"
+    base = ["sample", "two people bow", "--checkpoint", str(ckpt), "--frames", "12", "--steps", "3"]
+    assert main(base + ["--out", str(out)]) == EXIT_BAD_INPUT
+    assert "global_mean" in capsys.readouterr().err  # the official file carries no normaliser
+    assert main(base + ["--mean", str(tmp_path / "global_mean.npy"), "--std", str(tmp_path / "global_std.npy"),
+                        "--out", str(out)]) == EXIT_OK
+    clip = load_clip(out)
+    assert clip.meta["text_encoder"] == "clip" and clip.joints.shape == (2, 12, 22, 3)
