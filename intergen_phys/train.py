@@ -188,7 +188,11 @@ class Trainer:
             if saved.get(key) != asdict(self.options).get(key):
                 raise TrainError(f"--{key.replace('_', '-')} {asdict(self.options).get(key)!r} differs from the "
                                  f"run being resumed ({saved.get(key)!r})", self.last_path)
-        self.model.load_state_dict({k: v.float() for k, v in data["model"].items()}, strict=False)
+        state = {k: v.float() for k, v in data["model"].items()}
+        for key, value in self.model.state_dict().items():  # the sinusoidal tables are not stored
+            if key.endswith("sequence_pos_encoder.pe"):
+                state.setdefault(key, value)
+        self.model.load_state_dict(state, strict=True)
         self.optimizer.load_state_dict(training["optimizer"])
         self.scheduler.load_state_dict(training["scheduler"])
         # Steps beyond the first run's --steps: the schedule follows the new total.
