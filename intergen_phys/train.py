@@ -35,7 +35,7 @@ from tqdm import tqdm
 from .data.interhuman import InterHumanDataset
 from .errors import IntergenPhysError
 from .fileio import atomic_write_text
-from .model.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
+from .model.checkpoint import CheckpointError, read_checkpoint, restore_weights, save_checkpoint
 from .model.denoiser import InterDenoiser, preset
 from .model.diffusion import NUM_TRAIN_STEPS, Schedule, q_sample
 from .model.losses import LossMode, official_losses
@@ -188,11 +188,7 @@ class Trainer:
             if saved.get(key) != asdict(self.options).get(key):
                 raise TrainError(f"--{key.replace('_', '-')} {asdict(self.options).get(key)!r} differs from the "
                                  f"run being resumed ({saved.get(key)!r})", self.last_path)
-        state = {k: v.float() for k, v in data["model"].items()}
-        for key, value in self.model.state_dict().items():  # the sinusoidal tables are not stored
-            if key.endswith("sequence_pos_encoder.pe"):
-                state.setdefault(key, value)
-        self.model.load_state_dict(state, strict=True)
+        restore_weights(self.model, data["model"], self.last_path)
         self.optimizer.load_state_dict(training["optimizer"])
         self.scheduler.load_state_dict(training["scheduler"])
         # Steps beyond the first run's --steps: the schedule follows the new total.

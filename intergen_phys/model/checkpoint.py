@@ -180,15 +180,14 @@ def read_checkpoint(path: str | Path) -> dict:
     return data
 
 
-def build_model(data: dict, source: str | Path | None = None) -> InterDenoiser:
-    try:
-        config = DenoiserConfig(**data["config"])
-    except TypeError as err:
-        raise CheckpointError(f"bad model config: {err}", source) from err
-    model = InterDenoiser(config)
+def restore_weights(model: InterDenoiser, stored: dict[str, torch.Tensor], source: str | Path | None = None) -> None:
+    """Load a project checkpoint's ``model`` tensors into ``model``, strictly (float32).
+
+    The sinusoidal position tables are rebuilt by the model, not stored.
+    """
     own = model.state_dict()
-    state = {k: v.float() for k, v in data["model"].items()}
-    for key, value in own.items():  # the sinusoidal tables are rebuilt, not stored
+    state = {k: v.float() for k, v in stored.items()}
+    for key, value in own.items():
         if key.endswith("sequence_pos_encoder.pe"):
             state.setdefault(key, value)
     bad = [k for k in state if k in own and tuple(state[k].shape) != tuple(own[k].shape)]
@@ -198,6 +197,16 @@ def build_model(data: dict, source: str | Path | None = None) -> InterDenoiser:
                               f"unexpected, {len(bad)} of another shape (e.g. {(missing + unexpected + bad)[:3]})",
                               source)
     model.load_state_dict(state)
+
+
+def build_model(data: dict, source: str | Path | None = None) -> InterDenoiser:
+    """The denoiser a project checkpoint describes, with its weights."""
+    try:
+        config = DenoiserConfig(**data["config"])
+    except TypeError as err:
+        raise CheckpointError(f"bad model config: {err}", source) from err
+    model = InterDenoiser(config)
+    restore_weights(model, data["model"], source)
     return model
 
 
