@@ -124,7 +124,11 @@ def load_official(path: str | Path, normalizer: Normalizer | None = None, num_he
     The official normaliser statistics (``global_mean.npy``/``global_std.npy``) are not in
     the checkpoint; pass them as ``normalizer`` to get motions in metres.
     """
-    data = torch_load(path)
+    return _official_model(torch_load(path), path, normalizer, num_heads)
+
+
+def _official_model(data: dict, path: str | Path, normalizer: Normalizer | None, num_heads: int = 8
+                    ) -> LoadedModel:
     if not is_official(data):
         raise CheckpointError("not an official InterGen checkpoint (no state_dict with model.decoder.net.* keys)",
                               path)
@@ -169,7 +173,10 @@ def save_checkpoint(path: str | Path, model: InterDenoiser, text_encoder: str, n
 
 def read_checkpoint(path: str | Path) -> dict:
     """The raw dict of a project checkpoint, validated."""
-    data = torch_load(path)
+    return _checked_project_data(torch_load(path), path)
+
+
+def _checked_project_data(data: dict, path: str | Path) -> dict:
     if data.get("format") != FORMAT:
         raise CheckpointError("not an intergen-phys checkpoint (and not an official InterGen one)", path)
     if data.get("version") != VERSION:
@@ -212,10 +219,10 @@ def build_model(data: dict, source: str | Path | None = None) -> InterDenoiser:
 
 def load_any(path: str | Path, normalizer: Normalizer | None = None) -> LoadedModel:
     """A project checkpoint or an official ``intergen.ckpt``, ready to sample (eval mode)."""
-    data = torch_load(path)
+    data = torch_load(path)  # read once: the official file is 1.2 GB
     if is_official(data):
-        return load_official(path, normalizer)
-    data = read_checkpoint(path)
+        return _official_model(data, path, normalizer)
+    data = _checked_project_data(data, path)
     model = build_model(data, path).eval()
     norm = Normalizer(data["normalizer"]["mean"].numpy(), data["normalizer"]["std"].numpy())
     text = data["text_encoder"]
