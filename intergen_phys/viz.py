@@ -68,7 +68,6 @@ def _frames_mujoco(clip: Clip, width: int, height: int, stride: int) -> list[np.
     qpos = retarget(scene, clip.joints)
     m, d = scene.model, scene.data
     base = m.geom_rgba.copy()
-    persons = scene.geom_person
     images = []
     renderer = mujoco.Renderer(m, height, width)
     try:
@@ -84,8 +83,7 @@ def _frames_mujoco(clip: Clip, width: int, height: int, stride: int) -> list[np.
             m.geom_rgba[:] = base
             n = d.ncon
             g, dist = d.contact.geom[:n], d.contact.dist[:n]
-            between = (persons[g[:, 0]] >= 0) & (persons[g[:, 1]] >= 0) & (persons[g[:, 0]] != persons[g[:, 1]])
-            for a, b in g[between & (dist < 0)]:
+            for a, b in g[scene.between_persons(g) & (dist < 0)]:
                 m.geom_rgba[a] = m.geom_rgba[b] = PENETRATION_RGBA
             renderer.update_scene(d, camera=cam)
             images.append(renderer.render().copy())

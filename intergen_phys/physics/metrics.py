@@ -76,11 +76,14 @@ class ClipMetrics:
     flags: list[str] = field(default_factory=list)
 
 
-def _lowest_points(scene: Scene, poses: PoseResult, person: int) -> np.ndarray:
-    """Height (m) of each person's lowest body point per frame ``(T,)``."""
-    geoms = np.flatnonzero(scene.geom_person == person)
-    p, q, r = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, geoms)
-    return (np.minimum(p[..., 2], q[..., 2]) - r).min(axis=1)
+def lowest_points(scene: Scene, poses: PoseResult) -> np.ndarray:
+    """Height (m) of each person's lowest body point per frame ``(P, T)``."""
+    out = []
+    for person in range(scene.persons):
+        geoms = np.flatnonzero(scene.geom_person == person)
+        p, q, r = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, geoms)
+        out.append((np.minimum(p[..., 2], q[..., 2]) - r).min(axis=1))
+    return np.stack(out)
 
 
 def _foot_points(scene: Scene, poses: PoseResult, person: int) -> np.ndarray:
@@ -136,7 +139,7 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
 
     # Person-person contacts.
     g1, g2 = poses.contact_geom[:, 0], poses.contact_geom[:, 1]
-    between = (gp[g1] >= 0) & (gp[g2] >= 0) & (gp[g1] != gp[g2])
+    between = scene.between_persons(poses.contact_geom)
     depth = np.zeros(frames)
     near = np.zeros(frames, dtype=bool)
     pair_depth: dict[str, float] = {}
@@ -154,7 +157,7 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
         pair_depth[key] = max(pair_depth.get(key, 0.0), float(d))
     penetrating = depth > 0
 
-    lowest = np.stack([_lowest_points(scene, poses, p) for p in range(persons)])  # (P, T)
+    lowest = lowest_points(scene, poses)  # (P, T)
     penetrate = np.clip(-lowest, 0, None)
     floating = np.where(lowest > params.float_tolerance_m, lowest, 0.0)
     feet = np.stack([_foot_points(scene, poses, p) for p in range(persons)])  # (P, T, 4, 3)

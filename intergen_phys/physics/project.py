@@ -47,7 +47,7 @@ from ..skeleton import bone_lengths
 from .frame import to_yup
 from .retarget import check_joints, retarget, scene_for
 from .scene import PoseResult, Scene, run_poses
-from .capsules import geom_capsules
+from .metrics import lowest_points
 
 TOES, ANKLES, KNEES, HIPS = (10, 11), (7, 8), (4, 5), (1, 2)
 
@@ -83,16 +83,15 @@ class ProjectionResult:
 
 # ------------------------------------------------------------------ measuring
 
-def _evaluate(joints: np.ndarray, scene: Scene | None = None) -> tuple[Scene, PoseResult]:
-    scene = scene or scene_for(joints)
-    return scene, run_poses(scene, retarget(scene, joints))
+def _evaluate(joints: np.ndarray, scene: Scene) -> PoseResult:
+    return run_poses(scene, retarget(scene, joints))
 
 
 def _deepest_between(scene: Scene, poses: PoseResult, frames: int):
     """Per frame: depth (m, 0 if none), unit normal (Z-up, from person 0 to person 1)."""
     gp = scene.geom_person
-    g1, g2 = poses.contact_geom[:, 0], poses.contact_geom[:, 1]
-    between = (gp[g1] >= 0) & (gp[g2] >= 0) & (gp[g1] != gp[g2]) & (poses.contact_dist < 0)
+    g1 = poses.contact_geom[:, 0]
+    between = scene.between_persons(poses.contact_geom) & (poses.contact_dist < 0)
     depth = np.zeros(frames)
     normal = np.zeros((frames, 3))
     for t, a, dist, n in zip(poses.contact_frame[between], g1[between], poses.contact_dist[between],
@@ -101,14 +100,6 @@ def _deepest_between(scene: Scene, poses: PoseResult, frames: int):
             depth[t] = -dist
             normal[t] = n if gp[a] == 0 else -n  # MuJoCo's normal points from geom1 to geom2
     return depth, normal
-
-
-def _lowest(scene: Scene, poses: PoseResult, persons: int) -> np.ndarray:
-    out = []
-    for p in range(persons):
-        a, b, r = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, np.flatnonzero(scene.geom_person == p))
-        out.append((np.minimum(a[..., 2], b[..., 2]) - r).min(axis=1))
-    return np.stack(out)
 
 
 def _skate_mm(joints: np.ndarray, contact: np.ndarray) -> float:
@@ -150,7 +141,7 @@ def _separate(joints: np.ndarray, params: ProjectionParams, scene: Scene) -> np.
         off = current_offset.copy()
         for _ in range(params.max_separation_steps):
             moved = _apply_offset(joints, off)
-            _, poses = _evaluate(moved, scene)
+            poses = _evaluate(moved, scene)
             depth, normal = _deepest_between(scene, poses, frames)
             bad = depth > params.penetration_tolerance_m
             if not bad.any():
@@ -188,8 +179,8 @@ def _apply_offset(joints: np.ndarray, offset: np.ndarray) -> np.ndarray:
 
 def _ground(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Scene) -> np.ndarray:
     """Vertical shift per person and frame: lowest point onto the floor (below, or floating while planted)."""
-    _, poses = _evaluate(joints, scene)
-    lowest = _lowest(scene, poses, joints.shape[0])  # (P, T)
+    poses = _evaluate(joints, scene)
+    lowest = lowest_points(scene, poses)  # (P, T)
     planted = _toe_speed(joints, fps).min(-1) < params.contact_speed_mps  # (P, T): a foot is still
     # Within the tolerances the capsule body's sole is as good as the data (a captured clip's
     # lowest point scatters by about a centimetre around the floor): leave those frames alone.
@@ -339,10 +330,10 @@ def project(joints: np.ndarray, fps: float = 30.0, params: ProjectionParams = Pr
 
 
 def _diagnose(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Scene, contacts) -> dict:
-    _, poses = _evaluate(joints, scene)
+    poses = _evaluate(joints, scene)
     frames = joints.shape[1]
     depth = _deepest_between(scene, poses, frames)[0] if joints.shape[0] == 2 else np.zeros(frames)
-    lowest = _lowest(scene, poses, joints.shape[0])
+    lowest = lowest_points(scene, poses)
     contact = contacts if contacts is not None else foot_contacts(joints, fps, params)
     return {"penetration_m": float(depth.max()), "ground_mm": float(np.abs(np.minimum(lowest, 0)).mean() * 1000),
             "skate_mm": _skate_mm(joints, contact)}

@@ -213,6 +213,11 @@ class Scene:
     def persons(self) -> int:
         return self.offsets.shape[0]
 
+    def between_persons(self, geom_pairs: np.ndarray) -> np.ndarray:
+        """Which contacts ``(N, 2)`` geom pairs join a geom of one person to one of the other."""
+        a, b = self.geom_person[geom_pairs[:, 0]], self.geom_person[geom_pairs[:, 1]]
+        return (a >= 0) & (b >= 0) & (a != b)
+
     def geom_ids(self, person: int, segments: tuple[str, ...]) -> np.ndarray:
         return np.array([self.geom_names.index(f"{PREFIXES[person]}{s}") for s in segments])
 
