@@ -12,6 +12,7 @@ Bad items (unreadable, NaN, wrong shape) are listed with their reason and the re
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -156,7 +157,7 @@ def _one_thread() -> None:
 
 
 def _finite(values: Iterable) -> list[float]:
-    return [float(v) for v in values if isinstance(v, (int, float)) and v is not None and math.isfinite(v)]
+    return [float(v) for v in values if isinstance(v, (int, float)) and math.isfinite(v)]
 
 
 def summarize(clips: dict[str, dict]) -> dict:
@@ -181,20 +182,16 @@ def run_audit(paths: Sequence[str | Path], params: MetricParams = MetricParams()
     clips: dict[str, dict] = {}
     jobs = [(it, params, plot_dir) for it in items]
     bar = tqdm(total=len(jobs), desc="audit", disable=not progress, unit="clip")
-    if workers > 1 and len(jobs) > 1:
-        # spawn, not fork: a forked child inherits torch's thread pool mid-state and can hang.
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_one_thread) as pool:
+    with contextlib.ExitStack() as stack:
+        if workers > 1 and len(jobs) > 1:
+            # spawn, not fork: a forked child inherits torch's thread pool mid-state and can hang.
+            context = multiprocessing.get_context("spawn")
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                                           initializer=_one_thread))
             results: Iterable = pool.map(_audit_one, jobs, chunksize=1)
-            for name, metrics, reason in results:
-                bar.update(1)
-                if metrics is None:
-                    bad[name] = reason
-                else:
-                    clips[name] = metrics
-    else:
-        for job in jobs:
-            name, metrics, reason = _audit_one(job)
+        else:
+            results = map(_audit_one, jobs)
+        for name, metrics, reason in results:
             bar.update(1)
             if metrics is None:
                 bad[name] = reason

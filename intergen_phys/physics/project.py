@@ -2,7 +2,7 @@
 
 ``project(joints (P, T, 22, 3), fps)`` returns corrected joints and diagnostics.
 
-* ``method="kinematic"`` (the default and only one). Passes, repeated ``iterations`` times, in the order 2, 3, 1 (so the last pass leaves all fixed):
+* The kinematic projection (the only one). Passes, repeated ``iterations`` times, in the order 2, 3, 1 (so the last pass leaves all fixed):
 
   1. **Person-person penetration** - MuJoCo contacts between the persons give the deepest
      penetrating pair per frame, its depth and normal; both persons are translated apart
@@ -38,7 +38,7 @@ Deterministic: no randomness anywhere; time is bounded by ``iterations``.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -54,7 +54,6 @@ TOES, ANKLES, KNEES, HIPS = (10, 11), (7, 8), (4, 5), (1, 2)
 
 @dataclass(frozen=True)
 class ProjectionParams:
-    method: str = "kinematic"
     iterations: int = 2
     penetration_tolerance_m: float = 0.005
     separation_slack_m: float = 0.002
@@ -298,8 +297,6 @@ def project(joints: np.ndarray, fps: float = 30.0, params: ProjectionParams = Pr
     ``contacts`` (P, T, 2) optionally gives the toe contacts (e.g. the clip's own labels).
     """
     joints = check_joints(joints)
-    if params.method != "kinematic":
-        raise ValueError(f"projection method must be 'kinematic', got {params.method!r}")
     began = time.perf_counter()
     scene = scene_for(joints)
     before = _diagnose(joints, fps, params, scene, contacts)
@@ -318,7 +315,7 @@ def project(joints: np.ndarray, fps: float = 30.0, params: ProjectionParams = Pr
             out = _separate(out, params, scene)
     after = _diagnose(out, fps, params, scene, contacts)
     diagnostics = {
-        "method": params.method,
+        "method": "kinematic",
         "penetration_before_m": before["penetration_m"], "penetration_after_m": after["penetration_m"],
         "ground_before_mm": before["ground_mm"], "ground_after_mm": after["ground_mm"],
         "skate_before_mm": before["skate_mm"], "skate_after_mm": after["skate_mm"],
@@ -337,11 +334,3 @@ def _diagnose(joints: np.ndarray, fps: float, params: ProjectionParams, scene: S
     contact = contacts if contacts is not None else foot_contacts(joints, fps, params)
     return {"penetration_m": float(depth.max()), "ground_mm": float(np.abs(np.minimum(lowest, 0)).mean() * 1000),
             "skate_mm": _skate_mm(joints, contact)}
-
-
-def params_from_dict(values: dict) -> ProjectionParams:
-    known = set(asdict(ProjectionParams()))
-    unknown = set(values) - known
-    if unknown:
-        raise ValueError(f"unknown projection parameters: {sorted(unknown)}")
-    return ProjectionParams(**values)
