@@ -29,9 +29,8 @@ from tqdm import tqdm
 from .errors import IntergenPhysError
 from .fileio import atomic_write_text
 from .formats.clip import Clip
-from .physics.metrics import ClipMetrics, MetricParams, measure, params_dict
+from .physics.metrics import ARTIFACTS, ClipMetrics, MetricParams, measure, params_dict
 
-ARTIFACTS = ("penetration", "ground_penetration", "float", "skate")
 SUMMARY_METRICS = ("penetration_max_m", "penetration_mean_m", "penetration_frame_ratio", "contact_frame_ratio",
                    "min_distance_m", "ground_penetrate_mm", "float_mm", "skate_mm", "phys_err_mm", "skate_ratio",
                    "foot_contact_agreement", "jitter")

@@ -169,7 +169,7 @@ class Trainer:
     def _training_state(self) -> dict:
         return {"step": self.step, "options": asdict(self.options),
                 "optimizer": self.optimizer.state_dict(), "scheduler": self.scheduler.state_dict(),
-                "rng": {"torch": torch.get_rng_state(), "numpy_seed": self.options.seed}}
+                "rng": {"torch": torch.get_rng_state()}}  # numpy draws are seeded per step
 
     def save(self) -> None:
         if self.rank == 0:

@@ -45,6 +45,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from intergen_phys.errors import FormatError
 from intergen_phys.formats.bvh import Bvh
@@ -208,8 +209,6 @@ def level_floor(joints: np.ndarray, fps: float) -> tuple[np.ndarray, float]:
     d = np.array([direction[0], 0.0, direction[1]])
     axis = np.cross(d, [0.0, 1.0, 0.0])  # tilting d up by +angle about this axis
     axis /= np.linalg.norm(axis)
-    from scipy.spatial.transform import Rotation
-
     rot = Rotation.from_rotvec(-angle * axis).as_matrix()
     centre = np.asarray(joints).reshape(-1, 3).mean(0)
     levelled = (np.asarray(joints) - centre) @ rot.T + centre

@@ -218,18 +218,18 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     return ClipMetrics(m, per_frame, flags(m, params))
 
 
+#: Artifact -> (the metric it is judged on, the MetricParams threshold it must not exceed).
+ARTIFACTS: dict[str, tuple[str, str]] = {
+    "penetration": ("penetration_frame_ratio", "flag_penetration_frame_ratio"),
+    "ground_penetration": ("ground_penetrate_mm", "flag_ground_penetrate_mm"),
+    "float": ("float_mm", "flag_float_mm"),
+    "skate": ("skate_ratio", "flag_skate_ratio"),
+}
+
+
 def flags(metrics: dict, params: MetricParams = MetricParams()) -> list[str]:
     """Artifact flags of one clip's metrics (the audit's artifact rates count them)."""
-    out = []
-    if metrics["penetration_frame_ratio"] > params.flag_penetration_frame_ratio:
-        out.append("penetration")
-    if metrics["ground_penetrate_mm"] > params.flag_ground_penetrate_mm:
-        out.append("ground_penetration")
-    if metrics["float_mm"] > params.flag_float_mm:
-        out.append("float")
-    if metrics["skate_ratio"] > params.flag_skate_ratio:
-        out.append("skate")
-    return out
+    return [name for name, (metric, limit) in ARTIFACTS.items() if metrics[metric] > getattr(params, limit)]
 
 
 def params_dict(params: MetricParams) -> dict:
