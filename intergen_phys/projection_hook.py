@@ -3,7 +3,8 @@
 At the scheduled DDIM steps the hook de-normalises the predicted x0, takes the joint
 positions (feature dims 0:66), runs :func:`intergen_phys.physics.project.project` with the
 model's own predicted toe contacts, re-encodes the features consistently (positions,
-velocities, foot contacts by the official rule, rotations by IK) and hands the normalised
+velocities, foot contacts by the official rule; rotations: the model's own, turned by the
+change inverse kinematics sees, :func:`carried_rotations`) and hands the normalised
 result back to the DDIM update. This module is where the model meets the physics (the
 model never imports MuJoCo; the physics never imports the model).
 
@@ -25,7 +26,8 @@ import torch
 from .errors import IntergenPhysError
 from .normalizer import Normalizer
 from .physics.project import ProjectionParams, project
-from .representation import CONTACT, FEATURE_DIM, features_to_joints, joints_to_features
+from .representation import CONTACT, FEATURE_DIM, ROT, features_to_joints, joints_to_features, local_rotations_6d
+from .rotations import sixd_to_matrix
 
 DEFAULT_SCHEDULE = "end4"
 
@@ -53,6 +55,26 @@ def parse_schedule(text: str, steps: int) -> set[int]:
     raise IntergenPhysError(f"--project {text!r}: use none, endK, everyN or steps:A,B,...")
 
 
+def carried_rotations(model_rotations: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The model's 6D rotations ``(T, 126)`` turned by what the projection changed.
+
+    Per joint and frame, ``D = R_ik(after) R_ik(before)^T`` is the change of the local rotation
+    that inverse kinematics sees between the joints ``before`` and ``after`` projection
+    ``(T, 22, 3)``; both stored 6D columns of the model's rotation are turned by ``D``. Joints
+    the projection did not bend (whole-person moves, untouched limbs) keep the model's own
+    values exactly. Replacing them by the IK rotations instead moves near-constant
+    rotation dimensions (normaliser std 0.003) by up to 250 standard deviations, and the
+    network's next prediction collapses the two persons into each other.
+    """
+    turn = sixd_to_matrix(local_rotations_6d(after)) @ np.swapaxes(sixd_to_matrix(local_rotations_6d(before)), -1, -2)
+    same = np.abs(turn - np.eye(3)).max(axis=(-1, -2)) < 1e-6
+    model = np.asarray(model_rotations, dtype=np.float64).reshape(before.shape[0], -1, 6)
+    turned = model.copy()
+    for column in (0, 1):  # the 6D layout interleaves the two columns: [R00, R01, R10, R11, R20, R21]
+        turned[..., column::2] = np.einsum("tjab,tjb->tja", turn, model[..., column::2])
+    return np.where(same[..., None], model, turned).reshape(before.shape[0], -1).astype(np.float32)
+
+
 class ProjectionHook:
     """``x0_hook(x0, k, t)`` for :func:`intergen_phys.model.diffusion.ddim_sample`.
 
@@ -78,7 +100,8 @@ class ProjectionHook:
             toe_labels = features[..., CONTACT][..., [1, 3]] > 0.5  # L_foot, R_foot channels
             result = project(joints, self.fps, self.params, contacts=toe_labels)
             for p in range(2):
-                out[b, :, p] = joints_to_features(result.joints[p], keep_length=True)
+                rotations = carried_rotations(features[p, :, ROT], joints[p], result.joints[p])
+                out[b, :, p] = joints_to_features(result.joints[p], rotations=rotations, keep_length=True)
             self.diagnostics[b].append({"step_index": int(k), "timestep": int(t), **result.diagnostics})
         normalised = self.normalizer.normalize(out).reshape(batch, frames, 2 * FEATURE_DIM)
         return torch.from_numpy(normalised.astype(np.float32)).to(x0.device, x0.dtype)
