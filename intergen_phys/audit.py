@@ -243,13 +243,17 @@ def report_markdown(report: dict) -> str:
     projected = {n: m["projection"] for n, m in report["clips"].items() if "projection" in m}
     if projected:
         lines += ["", "## Projection diagnostics (from the clips' meta)", "",
-                  "| clip | steps | penetration before -> after (m) | mean displacement (m) |", "|---|---|---|---|"]
+                  "| clip | steps | strength | penetration before -> after (m) | mean displacement (m) |",
+                  "|---|---|---|---|---|"]
         for name, p in projected.items():
             steps = p.get("steps", [])
             before = max((st.get("penetration_before_m", 0.0) for st in steps), default=0.0)
             after = max((st.get("penetration_after_m", 0.0) for st in steps), default=0.0)
             disp = np.mean([st.get("mean_displacement_m", 0.0) for st in steps]) if steps else 0.0
-            lines.append(f"| {name} | {len(steps)} | {before:.4f} -> {after:.4f} | {disp:.4f} |")
+            strength = p.get("strength", "kinematic")
+            if fallbacks := sum(bool(st.get("simulation_unstable")) for st in steps):
+                strength += f" (unstable, kinematic at {fallbacks} step(s))"
+            lines.append(f"| {name} | {len(steps)} | {strength} | {before:.4f} -> {after:.4f} | {disp:.4f} |")
     if report["bad"]:
         lines += ["", "## Bad items", ""] + [f"- `{k}`: {v}" for k, v in report["bad"].items()]
     return "\n".join(lines) + "\n"

@@ -66,6 +66,20 @@ def _cmd_build_cmu(args: argparse.Namespace) -> int:
     return EXIT_PARTIAL if result.bad else EXIT_OK
 
 
+def _projection_params(args: argparse.Namespace):
+    from intergen_phys.physics.project import ProjectionParams
+
+    return ProjectionParams(strength=args.strength)
+
+
+def _add_strength(p: argparse.ArgumentParser) -> None:
+    from intergen_phys.physics.project import STRENGTHS
+
+    p.add_argument("--strength", choices=STRENGTHS, default=STRENGTHS[0],
+                   help="projection strength: kinematic (default, fast) or simulation (PD-tracking humanoids "
+                        "in MuJoCo physics, slower)")
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     """Sample with the shipped checkpoint (plain and physics-projected, same seed), audit both,
     render the projected one, and say where everything is."""
@@ -75,12 +89,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     sampler = Sampler.from_checkpoint(args.checkpoint)
-    plain, projected = (sampler.sample([args.prompt], frames=args.frames, seed=args.seed, project=schedule)[0]
+    plain, projected = (sampler.sample([args.prompt], frames=args.frames, seed=args.seed, project=schedule,
+                                       projection_params=_projection_params(args))[0]
                         for schedule in ("none", args.project))
     paths = {"plain": plain.save(out / "plain.npz"), "projected": projected.save(out / "projected.npz")}
     report = run_audit([paths["plain"], paths["projected"]], plot_dir=out / "plots", progress=False)
     files = write_report(report, out)
-    print(f"prompt: {args.prompt!r}  seed {args.seed}, {args.frames} frames, projection {args.project}")
+    print(f"prompt: {args.prompt!r}  seed {args.seed}, {args.frames} frames, projection {args.project} "
+          f"({args.strength})")
     print(f"sampling: {plain.meta['seconds']:.1f} s plain, {projected.meta['seconds']:.1f} s projected")
     keys = ("penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "ground_penetrate_mm", "float_mm",
             "skate_mm", "skate_ratio", "min_distance_m")
@@ -132,7 +148,8 @@ def _cmd_sample(args: argparse.Namespace) -> int:
     dtype = torch.bfloat16 if args.bf16 else torch.float32
     sampler = Sampler.from_checkpoint(args.checkpoint, _normalizer_from_args(args), dtype=dtype)
     clips = sampler.sample(prompts, frames=args.frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
-                           batch_size=args.batch_size, progress=True, project=args.project)
+                           batch_size=args.batch_size, progress=True, project=args.project,
+                           projection_params=_projection_params(args))
     for i, clip in enumerate(clips):
         path = out if single_file else out / f"{i:03d}_{_slug(clip.text)}.npz"
         clip.save(path)
@@ -252,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bf16", action="store_true", help="run the network in bfloat16")
     p.add_argument("--project", default="none",
                    help="physics projection schedule: none (default), endK (e.g. end4), everyN, steps:A,B")
+    _add_strength(p)
     p.add_argument("--mean", help="official checkpoint: global_mean.npy")
     p.add_argument("--std", help="official checkpoint: global_std.npy")
     p.set_defaults(func=_cmd_sample)
@@ -304,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=int, default=120, help="default 120 (the demo model's training length)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--project", default="end4", help="projection schedule for the projected clip (default end4)")
+    _add_strength(p)
     p.add_argument("--checkpoint", help="default: the shipped demo checkpoint")
     p.add_argument("--no-render", action="store_true", help="skip the animation")
     p.set_defaults(func=_cmd_demo)

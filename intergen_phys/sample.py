@@ -141,7 +141,8 @@ class Sampler:
                         "guidance": guidance, "model": self.loaded.info or {}, "text_encoder": self.text.name,
                         "dtype": str(self.dtype).replace("torch.", ""), "seconds": round(seconds, 3)}
                 if hook is not None:
-                    meta["projection"] = {"schedule": project, "steps": hook.diagnostics[i]}
+                    meta["projection"] = {"schedule": project, "strength": hook.params.strength,
+                                          "steps": hook.diagnostics[i]}
                 clips.append(Clip(joints=features_to_joints(feats[i]), fps=FPS, text=text,
                                   features=feats[i].astype(np.float32), meta=meta))
         return clips

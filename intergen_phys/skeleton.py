@@ -106,6 +106,23 @@ def bone_lengths(joints: np.ndarray) -> np.ndarray:
     return np.linalg.norm(joints[..., children, :] - joints[..., parents, :], axis=-1)
 
 
+def with_bone_lengths(joints: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Joints ``(..., 22, 3)`` rebuilt from the root along their own bone directions with bone
+    lengths ``lengths`` ``(..., 21)`` (m, ``BONES`` order): the root stays, every bone keeps
+    its direction and takes the given length."""
+    joints = np.asarray(joints, dtype=np.float64)
+    lengths = np.asarray(lengths, dtype=np.float64)
+    if lengths.shape != joints.shape[:-2] + (NUM_JOINTS - 1,):
+        raise SkeletonError(f"bone lengths must have shape {joints.shape[:-2] + (NUM_JOINTS - 1,)}, got {lengths.shape}")
+    out = joints.copy()
+    for bone, (parent, child) in enumerate(BONES):  # parents come before their children
+        direction = joints[..., child, :] - joints[..., parent, :]
+        norm = np.linalg.norm(direction, axis=-1, keepdims=True)
+        direction = np.where(norm > 1e-12, direction / np.maximum(norm, 1e-12), 0.0)
+        out[..., child, :] = out[..., parent, :] + lengths[..., bone, None] * direction
+    return out
+
+
 def rest_pose(lengths: np.ndarray | None = None) -> np.ndarray:
     """Rest-pose joint positions ``(22, 3)`` (m, pelvis at the origin).
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from intergen_phys.audit import audit_clip
 from intergen_phys.fileio import atomic_write_text
-from intergen_phys.physics.project import project
+from intergen_phys.physics.project import STRENGTHS, ProjectionParams, project
 from intergen_phys.sample import Sampler
 
 PROMPTS = [
@@ -33,7 +33,10 @@ PROMPTS = [
     "two people walk toward each other and stop face to face",
 ]
 SEEDS = 4
-SCHEDULES = ["none", "end4", "end8", "every10"]
+# (schedule, strength): plain, the default, two other schedules, and the default schedule
+# with the simulation-based strength.
+RUNS = [("none", "kinematic"), ("end4", "kinematic"), ("end8", "kinematic"), ("every10", "kinematic"),
+        ("end4", "simulation")]
 METRICS = ["penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "skate_ratio", "float_mm",
            "ground_penetrate_mm", "skate_mm"]
 CAPTURED = [["pairs/18_01.bvh", "pairs/19_01.bvh"], ["single/07_01.bvh"], ["single/12_02.bvh"],
@@ -49,11 +52,14 @@ def main() -> None:
     out = Path(args.out)
     sampler = Sampler.from_checkpoint()
     rows = {}
-    for schedule in SCHEDULES:
+    for schedule, strength in RUNS:
+        name = schedule if schedule == "none" or strength == STRENGTHS[0] else f"{schedule} {strength}"
+        params = ProjectionParams(strength=strength)
         began = time.perf_counter()
         clips = []
         for seed in range(SEEDS):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
-            clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, project=schedule, batch_size=8)
+            clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, project=schedule, batch_size=8,
+                                    projection_params=params)
         seconds = time.perf_counter() - began
         audits = [audit_clip(c).metrics for c in clips]
         row = {k: float(np.mean([a[k] for a in audits])) for k in METRICS}
@@ -62,8 +68,11 @@ def main() -> None:
         row["mean_displacement_m"] = float(np.mean(displacement)) if displacement else 0.0
         row["seconds"] = seconds
         row["clips"] = len(clips)
-        rows[schedule] = row
-        print(f"{schedule:8s} {seconds:6.1f} s " + " ".join(f"{k}={row[k]:.4f}" for k in METRICS))
+        if strength == "simulation":
+            row["simulation_unstable_steps"] = sum(bool(st.get("simulation_unstable")) for c in clips
+                                                   for st in c.meta["projection"]["steps"])
+        rows[name] = row
+        print(f"{name:18s} {seconds:6.1f} s " + " ".join(f"{k}={row[k]:.4f}" for k in METRICS))
     plain = rows["none"]["seconds"]
     for row in rows.values():
         row["wall_time_vs_plain"] = row["seconds"] / plain
@@ -75,29 +84,32 @@ def main() -> None:
 
         for files in CAPTURED:
             clip = load_any([cmu / f for f in files])
-            result = project(clip.joints, clip.fps)
             name = "+".join(Path(f).stem for f in files)
-            captured[name] = {k: result.diagnostics[k] for k in
-                              ("mean_displacement_m", "max_bone_change_m", "penetration_before_m",
-                               "penetration_after_m", "seconds")}
+            captured[name] = {}
+            for strength in STRENGTHS:
+                result = project(clip.joints, clip.fps, ProjectionParams(strength=strength))
+                captured[name][strength] = {k: result.diagnostics[k] for k in
+                                            ("mean_displacement_m", "max_bone_change_m", "penetration_before_m",
+                                             "penetration_after_m", "seconds")}
 
     lines = [f"Demo checkpoint, {len(PROMPTS)} prompts x {SEEDS} seeds = {len(PROMPTS) * SEEDS} clips of "
-             f"{args.frames} frames per schedule (scripts/eval_projection.py, one run).", "",
+             f"{args.frames} frames per row (scripts/eval_projection.py, one run).", "",
              "| schedule | " + " | ".join(METRICS) + " | mean displacement (m) | wall time vs plain |",
              "|---" * (len(METRICS) + 3) + "|"]
     for name, row in rows.items():
         lines.append(f"| {name} | " + " | ".join(f"{row[k]:.4f}" for k in METRICS)
                      + f" | {row['mean_displacement_m']:.4f} | {row['wall_time_vs_plain']:.2f}x |")
     if captured:
-        lines += ["", "Captured CMU clips through the default projection:", "",
-                  "| clip | mean displacement (m) | max bone-length change (m) | penetration before -> after (m) |",
-                  "|---|---|---|---|"]
-        for name, d in captured.items():
-            lines.append(f"| {name} | {d['mean_displacement_m']:.4f} | {d['max_bone_change_m']:.2e} | "
-                         f"{d['penetration_before_m']:.4f} -> {d['penetration_after_m']:.4f} |")
+        lines += ["", "Captured CMU clips through the projection (both strengths):", "",
+                  "| clip | strength | mean displacement (m) | max bone-length change (m) | "
+                  "penetration before -> after (m) | seconds |", "|---|---|---|---|---|---|"]
+        for name, by_strength in captured.items():
+            for strength, d in by_strength.items():
+                lines.append(f"| {name} | {strength} | {d['mean_displacement_m']:.4f} | {d['max_bone_change_m']:.2e} | "
+                             f"{d['penetration_before_m']:.4f} -> {d['penetration_after_m']:.4f} | {d['seconds']:.2f} |")
     table = "\n".join(lines) + "\n"
     atomic_write_text(out / "table.md", table)
-    atomic_write_text(out / "results.json", json.dumps({"schedules": rows, "captured": captured,
+    atomic_write_text(out / "results.json", json.dumps({"rows": rows, "captured": captured,
                                                         "prompts": PROMPTS, "seeds": SEEDS,
                                                         "frames": args.frames}, indent=1) + "\n")
     print(table)

@@ -73,6 +73,63 @@ def test_plausible_capture_barely_changes(cmu_dir):
     assert np.array_equal(again.joints, result.joints)  # deterministic
 
 
+def test_simulation_removes_a_known_overlap():
+    joints = np.stack([standing(), standing(offset=(0, 0, 0.15))])
+    result = project(joints, 30.0, ProjectionParams(strength="simulation"))
+    d = result.diagnostics
+    assert d["method"] == "simulation" and "simulation_unstable" not in d
+    assert d["penetration_before_m"] > 0.05 and d["penetration_after_m"] <= 0.005
+    assert measure(result.joints, 30.0).metrics["penetration_max_m"] <= 0.005
+    assert d["max_bone_change_m"] < 1e-3
+    needed = _smallest_separation(joints, np.array([0, 0, 1.0]), 0.005)
+    # Contact forces push only the overlapping parts apart (the chests lean back, the rest
+    # follows less): on average less than the half-separation each person moves in the
+    # kinematic projection, and far from an ejection.
+    assert 0.2 * needed <= d["mean_displacement_m"] <= needed / 2
+
+
+def test_simulation_grounds_and_holds_a_sliding_foot():
+    frames = 30
+    sliding = standing(frames, offset=(0, -0.03, 0))
+    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, 0.005])
+    sliding[:, [7, 10]] += drag[:, None]
+    sliding[:, 4] += drag / 2
+    result = project(sliding[None], 30.0, ProjectionParams(strength="simulation"))
+    m = measure(result.joints, 30.0).metrics
+    assert m["ground_penetrate_mm"] < 1.0
+    assert result.diagnostics["skate_after_mm"] < 0.1 * result.diagnostics["skate_before_mm"]
+
+
+def test_simulation_barely_changes_a_capture(cmu_dir):
+    from intergen_phys.formats.convert import load_any
+
+    clip = load_any([cmu_dir / "pairs" / "18_01.bvh", cmu_dir / "pairs" / "19_01.bvh"])
+    params = ProjectionParams(strength="simulation")
+    result = project(clip.joints, clip.fps, params)
+    assert result.diagnostics["method"] == "simulation"
+    # Tracking lags a little behind the capture; the kinematic strength stays under 1 cm.
+    assert result.diagnostics["mean_displacement_m"] < 0.012
+    assert result.diagnostics["max_bone_change_m"] < 1e-3
+    assert measure(result.joints, clip.fps).metrics["penetration_max_m"] <= 0.005
+    assert np.array_equal(project(clip.joints, clip.fps, params).joints, result.joints)  # deterministic
+
+
+def test_unstable_simulation_falls_back_to_kinematic():
+    from intergen_phys.physics.track import TrackingParams
+
+    joints = np.stack([standing(), standing(offset=(0, 0, 0.15))])
+    # One physics step per frame with stiff gains diverges; the clip still gets projected.
+    wild = ProjectionParams(strength="simulation", tracking=TrackingParams(substeps=1, joint_hz=60.0, root_hz=60.0))
+    result = project(joints, 30.0, wild)
+    assert result.diagnostics["method"] == "kinematic" and result.diagnostics["simulation_unstable"]
+    assert result.diagnostics["penetration_after_m"] <= 0.005
+
+
+def test_unknown_strength():
+    with pytest.raises(IntergenPhysError, match="strength"):
+        project(standing()[None], 30.0, ProjectionParams(strength="magic"))
+
+
 def test_schedules():
     assert parse_schedule("none", 50) == set()
     assert parse_schedule("end4", 50) == {0, 1, 2, 3}
@@ -81,3 +138,25 @@ def test_schedules():
     for bad in ("end0", "end51", "every0", "steps:0", "later"):
         with pytest.raises(IntergenPhysError):
             parse_schedule(bad, 50)
+
+
+def test_reencoding_keeps_the_models_rotations_where_nothing_bent():
+    from intergen_phys.projection_hook import carried_rotations
+    from intergen_phys.representation import local_rotations_6d
+    from intergen_phys.synthetic import example_pair
+
+    joints = example_pair().joints[0].astype(np.float64)
+    rng = np.random.default_rng(0)
+    model = local_rotations_6d(joints).reshape(len(joints), -1) + rng.normal(0, 0.01, (len(joints), 126))
+    moved = joints + np.array([0.3, -0.05, 0.2])  # a whole-person move bends nothing
+    assert np.array_equal(carried_rotations(model, joints, moved), model.astype(np.float32))
+    # Bend the left knee: only the rotations that IK sees change are turned, by that change.
+    bent = joints.copy()
+    bent[:, [7, 10]] += np.array([0.0, 0.0, 0.08])
+    out = carried_rotations(model, joints, bent)
+    changed = np.abs(out - model).reshape(len(joints), 21, 6).max(axis=(0, 2)) > 1e-5
+    assert changed[[3, 6]].all()  # slots of L_knee (joint 4) and L_ankle (joint 7)
+    assert not changed[[1, 2, 4, 5, 8]].any()  # right leg and spine untouched
+    exact = local_rotations_6d(joints).reshape(len(joints), -1)  # a model that agrees with IK gets IK
+    np.testing.assert_allclose(carried_rotations(exact, joints, bent), local_rotations_6d(bent).reshape(len(joints), -1),
+                               atol=1e-5)

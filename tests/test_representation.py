@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from intergen_phys import representation as rep
-from intergen_phys.errors import ClipError
+from intergen_phys.errors import ClipError, SkeletonError
 from intergen_phys.rotations import forward_kinematics, inverse_kinematics
-from intergen_phys.skeleton import REST_OFFSETS, bone_lengths
+from intergen_phys.skeleton import PARENTS, REST_OFFSETS, bone_lengths, with_bone_lengths
 from intergen_phys.synthetic import example_pair
 
 
@@ -96,3 +96,16 @@ def test_foot_contact_rule_is_strict():
     assert contact[:, 0].tolist() == [0, 0]
     assert contact[:, 1].tolist() == [1, 1]
     assert contact[0, 2] == 0 and contact[1, 2] == 1
+
+
+def test_with_bone_lengths_keeps_directions():
+    joints = example_pair().joints[0]
+    lengths = bone_lengths(joints) * np.linspace(0.8, 1.2, 21)
+    out = with_bone_lengths(joints, lengths)
+    assert np.allclose(bone_lengths(out), lengths)
+    assert np.array_equal(out[:, 0], joints[:, 0])
+    bones = lambda j: j[:, 1:] - j[:, list(PARENTS[1:])]  # noqa: E731
+    cos = (bones(out) * bones(joints)).sum(-1) / (np.linalg.norm(bones(out), axis=-1) * np.linalg.norm(bones(joints), axis=-1))
+    assert cos.min() > 1 - 1e-6  # the example is float32
+    with pytest.raises(SkeletonError):
+        with_bone_lengths(joints, lengths[0])

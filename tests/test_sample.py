@@ -12,6 +12,7 @@ from intergen_phys.formats.clip import load_clip
 from intergen_phys.model.checkpoint import load_any, save_checkpoint
 from intergen_phys.model.denoiser import InterDenoiser, preset
 from intergen_phys.normalizer import Normalizer
+from intergen_phys.physics.project import ProjectionParams
 from intergen_phys.sample import Sampler, demo_checkpoint_path, read_prompts_file
 
 
@@ -52,11 +53,14 @@ def test_bf16_close_to_fp32(tiny_checkpoint):
     assert np.abs(bf16.joints - fp32.joints).mean() < 0.05
 
 
-def test_projected_sampling_is_deterministic(tiny_checkpoint):
+@pytest.mark.parametrize("strength", ["kinematic", "simulation"])
+def test_projected_sampling_is_deterministic(tiny_checkpoint, strength):
     sampler = _sampler(tiny_checkpoint)
-    a = sampler.sample(["two people dance"], frames=16, steps=5, project="end2")[0]
-    b = sampler.sample(["two people dance"], frames=16, steps=5, project="end2")[0]
+    params = ProjectionParams(strength=strength)
+    a, b = (sampler.sample(["two people dance"], frames=16, steps=5, project="end2", projection_params=params)[0]
+            for _ in range(2))
     assert np.array_equal(a.joints, b.joints)
+    assert a.meta["projection"]["strength"] == strength
     steps = a.meta["projection"]["steps"]
     assert [s["step_index"] for s in steps] == [1, 0]
     assert {"penetration_before_m", "penetration_after_m", "mean_displacement_m"} <= set(steps[0])
@@ -67,6 +71,10 @@ def test_cli_sample_and_errors(tiny_checkpoint, tmp_path, capsys):
     assert main(["sample", "two people bow", "--checkpoint", str(tiny_checkpoint), "--frames", "12", "--steps", "3",
                  "--out", str(out)]) == EXIT_OK
     assert load_clip(out).text == "two people bow"
+    simulated = tmp_path / "sim.npz"
+    assert main(["sample", "two people bow", "--checkpoint", str(tiny_checkpoint), "--frames", "12", "--steps", "3",
+                 "--project", "end1", "--strength", "simulation", "--out", str(simulated)]) == EXIT_OK
+    assert load_clip(simulated).meta["projection"]["strength"] == "simulation"
     prompts = tmp_path / "prompts.txt"
     prompts.write_text("# a comment\nfirst prompt\n\nsecond prompt\n")
     assert read_prompts_file(prompts) == ["first prompt", "second prompt"]

@@ -2,7 +2,7 @@
 
 ``project(joints (P, T, 22, 3), fps)`` returns corrected joints and diagnostics.
 
-* The kinematic projection (the only one). Passes, repeated ``iterations`` times, in the order 2, 3, 1 (so the last pass leaves all fixed):
+* The kinematic projection (the default). Passes, repeated ``iterations`` times, in the order 2, 3, 1 (so the last pass leaves all fixed):
 
   1. **Person-person penetration** - MuJoCo contacts between the persons give the deepest
      penetrating pair per frame, its depth and normal; both persons are translated apart
@@ -27,10 +27,13 @@
   Whole-person translations, pinned feet moved as one piece and two-bone IK keep every bone
   length as the clip has it, frame by frame.
 
-A simulation-based strength (PD-tracking humanoids in MuJoCo physics) is not offered: a
-first version (pelvis welded softly to mocap targets, PD torques on every ball joint) went
-unstable on clips that start interpenetrating (contact forces of a 6 cm overlap blow up the
-light helper bodies) and left the penetration in place, so it was removed rather than shipped.
+* The simulation-based projection (``strength="simulation"``, slower): passes 2 and 3 as
+  above give a grounded target with pinned feet, then PD-controlled humanoids track it in
+  MuJoCo physics (:mod:`.track`): MuJoCo's contact dynamics push interpenetrating bodies
+  apart and hold the feet out of the floor, the motion keeps momentum, and friction acts on
+  the feet. Bone lengths are restored to the clip's own afterwards. Should MuJoCo report a
+  divergence, that clip gets the kinematic projection instead and the diagnostics say so
+  (``"method": "kinematic", "simulation_unstable": true``).
 
 Deterministic: no randomness anywhere; time is bounded by ``iterations``.
 """
@@ -43,17 +46,22 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from ..errors import IntergenPhysError
 from ..skeleton import bone_lengths
 from .frame import to_yup
+from .metrics import lowest_points
 from .retarget import check_joints, retarget, scene_for
 from .scene import PoseResult, Scene, run_poses
-from .metrics import lowest_points
+from .track import TrackingParams, track
 
 TOES, ANKLES, KNEES, HIPS = (10, 11), (7, 8), (4, 5), (1, 2)
+STRENGTHS = ("kinematic", "simulation")
 
 
 @dataclass(frozen=True)
 class ProjectionParams:
+    strength: str = "kinematic"  # or "simulation" (see the module docstring)
+    tracking: TrackingParams = TrackingParams()  # the simulation's controller
     iterations: int = 2
     penetration_tolerance_m: float = 0.005
     separation_slack_m: float = 0.002
@@ -297,25 +305,26 @@ def project(joints: np.ndarray, fps: float = 30.0, params: ProjectionParams = Pr
     ``contacts`` (P, T, 2) optionally gives the toe contacts (e.g. the clip's own labels).
     """
     joints = check_joints(joints)
+    if params.strength not in STRENGTHS:
+        raise IntergenPhysError(f"unknown projection strength {params.strength!r}; use {' or '.join(STRENGTHS)}")
     began = time.perf_counter()
     scene = scene_for(joints)
     before = _diagnose(joints, fps, params, scene, contacts)
-    out = joints.copy()
-    # Heights first, then feet (pinning moves feet and knees horizontally; contacts are found on
-    # the grounded motion), then the horizontal separation, which changes neither.
-    for _ in range(params.iterations):
-        if params.fix_ground:
-            out = _ground(out, fps, params, scene)
-        if params.fix_skate:
-            contact = foot_contacts(out, fps, params) | _on_the_ground(out, fps, params)
-            if contacts is not None:
-                contact |= contacts
-            out = _pin_feet(out, contact, params)
-        if params.fix_penetration and joints.shape[0] == 2:
-            out = _separate(out, params, scene)
+    method, unstable = params.strength, False
+    if params.strength == "simulation":
+        out = _kinematic(joints, fps, params, scene, contacts, separate=False, iterations=1)
+        tracked = track(out, fps, params.tracking)
+        if tracked.unstable:
+            method, unstable = "kinematic", True
+            out = _kinematic(joints, fps, params, scene, contacts)
+        else:
+            out = tracked.joints
+    else:
+        out = _kinematic(joints, fps, params, scene, contacts)
     after = _diagnose(out, fps, params, scene, contacts)
     diagnostics = {
-        "method": "kinematic",
+        "method": method,
+        **({"simulation_unstable": True} if unstable else {}),
         "penetration_before_m": before["penetration_m"], "penetration_after_m": after["penetration_m"],
         "ground_before_mm": before["ground_mm"], "ground_after_mm": after["ground_mm"],
         "skate_before_mm": before["skate_mm"], "skate_after_mm": after["skate_mm"],
@@ -324,6 +333,25 @@ def project(joints: np.ndarray, fps: float = 30.0, params: ProjectionParams = Pr
         "seconds": round(time.perf_counter() - began, 4),
     }
     return ProjectionResult(out, diagnostics)
+
+
+def _kinematic(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Scene, contacts,
+               separate: bool = True, iterations: int | None = None) -> np.ndarray:
+    """The kinematic passes: ground, pin feet, then (``separate``) push the persons apart."""
+    out = joints.copy()
+    # Heights first, then feet (pinning moves feet and knees horizontally; contacts are found on
+    # the grounded motion), then the horizontal separation, which changes neither.
+    for _ in range(params.iterations if iterations is None else iterations):
+        if params.fix_ground:
+            out = _ground(out, fps, params, scene)
+        if params.fix_skate:
+            contact = foot_contacts(out, fps, params) | _on_the_ground(out, fps, params)
+            if contacts is not None:
+                contact |= contacts
+            out = _pin_feet(out, contact, params)
+        if separate and params.fix_penetration and joints.shape[0] == 2:
+            out = _separate(out, params, scene)
+    return out
 
 
 def _diagnose(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Scene, contacts) -> dict:
