@@ -26,9 +26,8 @@ interpenetrates without launching anyone.
 The simulated bodies are rigid (each person at the clip's median bone lengths); the result
 is rebuilt along the simulated bone directions with the clip's own per-frame bone lengths
 (:func:`intergen_phys.skeleton.with_bone_lengths`). MuJoCo on one thread is deterministic, so
-the result is too. Cost: ``substeps`` physics steps per frame: 1.2 ms per frame for two
-persons on one core at the defaults (a 120-frame sample: 147 ms; the whole simulation-strength
-projection 241 ms, 2.6x the kinematic one's 92 ms).
+the result is too. Cost: ``substeps`` physics steps per frame, about 1 ms per frame for two
+persons on one core at the defaults (``scripts/bench_projection.py``).
 """
 
 from __future__ import annotations
