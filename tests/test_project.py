@@ -16,6 +16,21 @@ def standing(frames=20, offset=(0.0, 0.0, 0.0)):
     return np.repeat((pose + np.asarray(offset))[None], frames, axis=0)
 
 
+def overlapping_pair():
+    """Two standing persons 15 cm apart front to back: the chests overlap by about 6.5 cm."""
+    return np.stack([standing(), standing(offset=(0, 0, 0.15))])
+
+
+def sliding_foot(frames=30):
+    """One person 3 cm into the floor whose left foot slides forward at 0.15 m/s under a still
+    body (the knee following halfway), ``(1, T, 22, 3)``."""
+    sliding = standing(frames, offset=(0, -0.03, 0))
+    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, 0.005])
+    sliding[:, [7, 10]] += drag[:, None]
+    sliding[:, 4] += drag / 2
+    return sliding[None]
+
+
 def _smallest_separation(base: np.ndarray, direction: np.ndarray, tolerance: float) -> float:
     """Bisection (with MuJoCo) for the smallest extra shift of B along ``direction`` that leaves
     no penetration deeper than ``tolerance``."""
@@ -31,7 +46,7 @@ def _smallest_separation(base: np.ndarray, direction: np.ndarray, tolerance: flo
 
 
 def test_known_overlap_is_removed_minimally():
-    joints = np.stack([standing(), standing(offset=(0, 0, 0.15))])
+    joints = overlapping_pair()
     params = ProjectionParams()
     result = project(joints, 30.0, params)
     after = measure(result.joints, 30.0).metrics
@@ -44,14 +59,8 @@ def test_known_overlap_is_removed_minimally():
 
 
 def test_ground_and_skate_are_fixed():
-    frames = 30
-    body = standing(frames, offset=(0, -0.03, 0))  # 3 cm into the floor
-    # The left foot slides forward at 0.15 m/s under a still body (knee following halfway).
-    sliding = body.copy()
-    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, 0.005])
-    sliding[:, [7, 10]] += drag[:, None]
-    sliding[:, 4] += drag / 2
-    result = project(sliding[None], 30.0)
+    sliding = sliding_foot()
+    result = project(sliding, 30.0)
     m = measure(result.joints, 30.0).metrics
     assert m["ground_penetrate_mm"] < 1.0
     d = result.diagnostics
@@ -59,7 +68,7 @@ def test_ground_and_skate_are_fixed():
     # Pinned: the left toe stays where its contact began (the shin and thigh keep their lengths).
     toe = result.joints[0, :, 10]
     assert np.abs(toe[:, [0, 2]] - toe[0, [0, 2]]).max() < 1e-6
-    assert np.abs(bone_lengths(result.joints) - bone_lengths(sliding[None])).max() < 1e-3
+    assert np.abs(bone_lengths(result.joints) - bone_lengths(sliding)).max() < 1e-3
 
 
 def test_plausible_capture_barely_changes(cmu_dir):
@@ -74,7 +83,7 @@ def test_plausible_capture_barely_changes(cmu_dir):
 
 
 def test_simulation_removes_a_known_overlap():
-    joints = np.stack([standing(), standing(offset=(0, 0, 0.15))])
+    joints = overlapping_pair()
     result = project(joints, 30.0, ProjectionParams(strength="simulation"))
     d = result.diagnostics
     assert d["method"] == "simulation" and "simulation_unstable" not in d
@@ -89,12 +98,7 @@ def test_simulation_removes_a_known_overlap():
 
 
 def test_simulation_grounds_and_holds_a_sliding_foot():
-    frames = 30
-    sliding = standing(frames, offset=(0, -0.03, 0))
-    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, 0.005])
-    sliding[:, [7, 10]] += drag[:, None]
-    sliding[:, 4] += drag / 2
-    result = project(sliding[None], 30.0, ProjectionParams(strength="simulation"))
+    result = project(sliding_foot(), 30.0, ProjectionParams(strength="simulation"))
     m = measure(result.joints, 30.0).metrics
     assert m["ground_penetrate_mm"] < 1.0
     assert result.diagnostics["skate_after_mm"] < 0.1 * result.diagnostics["skate_before_mm"]
@@ -117,7 +121,7 @@ def test_simulation_barely_changes_a_capture(cmu_dir):
 def test_unstable_simulation_falls_back_to_kinematic():
     from intergen_phys.physics.track import TrackingParams
 
-    joints = np.stack([standing(), standing(offset=(0, 0, 0.15))])
+    joints = overlapping_pair()
     # One physics step per frame with stiff gains diverges; the clip still gets projected.
     wild = ProjectionParams(strength="simulation", tracking=TrackingParams(substeps=1, joint_hz=60.0, root_hz=60.0))
     result = project(joints, 30.0, wild)
