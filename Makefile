@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint venv clean mutation
+.PHONY: demo test test-kernels test-slow lint venv clean mutation
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -26,6 +26,11 @@ lint: $(STAMP)
 
 test: lint
 	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q
+
+# The parity tests again on the CPU kernel paths this machine can force (scalar ATen/MKL/oneDNN,
+# one thread, and AVX2 where the CPU has AVX-512): a tolerance tuned to one CPU fails here.
+test-kernels: $(STAMP)
+	HF_HUB_OFFLINE=1 $(BIN)/python scripts/kernel_paths.py run -- $(BIN)/python -m pytest -q -m parity -p no:cacheprovider
 
 test-slow: $(STAMP)
 	# pytest exits 5 when no test carries the marker yet; that is not a failure.

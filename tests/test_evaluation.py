@@ -5,52 +5,59 @@ import ast
 import numpy as np
 import pytest
 import torch
+from numeric import EVALUATOR_REL, METRICS_REL, assert_close
 
 from intergen_phys.evaluation import metrics as M
 from intergen_phys.evaluation.interclip import InterCLIP, InterCLIPConfig, load_evaluator, save_evaluator
 from intergen_phys.model.checkpoint import CheckpointError
 
 
+@pytest.mark.parity
 def test_metrics_match_official(reference):
     r = reference("metrics")
     dist = M.euclidean_distance_matrix(r["text_emb"], r["motion_emb"])
     assert dist.dtype == np.float32
-    np.testing.assert_allclose(dist, r["dist_mat"], rtol=1e-5)
+    assert_close("metrics/dist_mat", dist, r["dist_mat"], METRICS_REL)
+    # Exact where the reference's ranks are: the embeddings' distances are far apart compared with
+    # float32 rounding here; a near tie would need its own rule.
     np.testing.assert_array_equal(np.argsort(dist, axis=1), r["argsort"])
     np.testing.assert_array_equal(M.calculate_top_k(r["argsort"], 3), r["top_k_mat"])
     np.testing.assert_array_equal(M.calculate_R_precision(r["text_emb"], r["motion_emb"], 3), r["R_precision_mat"])
     counts = M.calculate_R_precision(r["text_emb"], r["motion_emb"], 3, sum_all=True)
     np.testing.assert_array_equal(counts, r["R_precision_count"])
     np.testing.assert_allclose(counts / 96, r["R_precision"], rtol=0)
-    assert np.trace(dist) / 96 == pytest.approx(float(r["mm_dist"]), rel=1e-6)
-    np.testing.assert_allclose(M.calculate_matching_score(r["text_emb"], r["motion_emb"]), r["matching_score_vec"],
-                               rtol=1e-6)
-    assert M.calculate_matching_score(r["text_emb"], r["motion_emb"], True) == pytest.approx(
-        float(r["matching_score_sum"]), rel=1e-6)
+    assert_close("metrics/mm_dist", np.trace(dist) / 96, float(r["mm_dist"]), METRICS_REL)
+    assert_close("metrics/matching_score_vec", M.calculate_matching_score(r["text_emb"], r["motion_emb"]),
+                 r["matching_score_vec"], METRICS_REL)
+    assert_close("metrics/matching_score_sum", M.calculate_matching_score(r["text_emb"], r["motion_emb"], True),
+                 float(r["matching_score_sum"]), METRICS_REL)
     for who in ("gen", "real"):
         mu, cov = M.calculate_activation_statistics(r[f"{who}_act"])  # emb_scale 6 applied
-        np.testing.assert_allclose(mu, r[f"{who}_mu"], rtol=1e-6)
-        np.testing.assert_allclose(cov, r[f"{who}_cov"], rtol=1e-6, atol=1e-9)
+        assert_close(f"metrics/{who}_mu", mu, r[f"{who}_mu"], METRICS_REL)
+        assert_close(f"metrics/{who}_cov", cov, r[f"{who}_cov"], METRICS_REL)
     fid = M.calculate_frechet_distance(r["real_mu"], r["real_cov"], r["gen_mu"], r["gen_cov"])
-    assert fid == pytest.approx(float(r["fid"]), rel=1e-5)  # rank-deficient: N 300 < D 512
-    assert M.calculate_frechet_distance(r["gen_mu"], r["gen_cov"], r["real_mu"], r["real_cov"]) == pytest.approx(
-        float(r["fid_gen_first"]), rel=1e-5)
+    assert_close("metrics/fid", fid, float(r["fid"]), METRICS_REL)  # rank-deficient: N 300 < D 512
+    assert_close("metrics/fid_gen_first", M.calculate_frechet_distance(r["gen_mu"], r["gen_cov"], r["real_mu"],
+                                                                       r["real_cov"]),
+                 float(r["fid_gen_first"]), METRICS_REL)
 
 
+@pytest.mark.parity
 def test_random_draws_follow_numpys_global_generator(reference):
     r = reference("metrics")
     np.random.seed(int(r["diversity_seed"]))
-    assert M.calculate_diversity(r["gen_act"], int(r["diversity_times"])) == pytest.approx(float(r["diversity"]),
-                                                                                           rel=1e-6)
+    assert_close("metrics/diversity", M.calculate_diversity(r["gen_act"], int(r["diversity_times"])),
+                 float(r["diversity"]), METRICS_REL)
     np.random.seed(int(r["diversity_seed"]))
     first = np.random.choice(300, 200, replace=False)
     np.testing.assert_array_equal(first, r["diversity_first_indices"])
     np.random.seed(int(r["multimodality_seed"]))
-    assert M.calculate_multimodality(r["mm_act"], int(r["multimodality_times"])) == pytest.approx(
-        float(r["multimodality"]), rel=1e-6)
+    assert_close("metrics/multimodality", M.calculate_multimodality(r["mm_act"], int(r["multimodality_times"])),
+                 float(r["multimodality"]), METRICS_REL)
     # the rng= way gives the same value for the same draws
     rng = np.random.RandomState(int(r["multimodality_seed"]))
-    assert M.calculate_multimodality(r["mm_act"], 10, rng=rng) == pytest.approx(float(r["multimodality"]), rel=1e-6)
+    assert_close("metrics/multimodality_rng", M.calculate_multimodality(r["mm_act"], 10, rng=rng),
+                 float(r["multimodality"]), METRICS_REL)
     with pytest.raises(ValueError, match="N > 300"):
         M.calculate_diversity(r["gen_act"], 300)
 
@@ -70,6 +77,7 @@ def evaluator(reference):
     return InterCLIP(config).load_official(state).eval(), r, state
 
 
+@pytest.mark.parity
 def test_interclip_matches_official(evaluator):
     model, r, _ = evaluator
     texts = list(r["texts"])
@@ -79,18 +87,18 @@ def test_interclip_matches_official(evaluator):
         text = model.encode_text(texts)
         motion = model.encode_motion(torch.cat([m1, m2], -1), r["motion_lens"])
         loss = float(model.clip_loss(text, motion))
-    np.testing.assert_allclose(text.numpy(), r["direct_text_emb"], rtol=0, atol=1e-5)
-    np.testing.assert_allclose(motion.numpy(), r["direct_motion_emb"], rtol=0, atol=1e-5)
-    assert loss == pytest.approx(float(r["clip_loss_total"]), rel=1e-5)
+    assert_close("evaluator/direct_text_emb", text.numpy(), r["direct_text_emb"], EVALUATOR_REL)
+    assert_close("evaluator/direct_motion_emb", motion.numpy(), r["direct_motion_emb"], EVALUATOR_REL)
+    assert_close("evaluator/clip_loss_total", loss, float(r["clip_loss_total"]), EVALUATOR_REL)
     np.testing.assert_array_equal(model.length_order(r["motion_lens"]), r["align_idx"])
     co_text, co_motion = model.co_embeddings(texts, m1, m2, r["motion_lens"])  # the official sorted order
-    np.testing.assert_allclose(co_text.numpy(), r["co_text_emb"], rtol=0, atol=1e-5)
-    np.testing.assert_allclose(co_motion.numpy(), r["co_motion_emb"], rtol=0, atol=1e-5)
-    np.testing.assert_allclose(model.motion_embeddings(m1, m2, r["motion_lens"]).numpy(), r["motion_only_emb"],
-                               rtol=0, atol=1e-5)
+    assert_close("evaluator/co_text_emb", co_text.numpy(), r["co_text_emb"], EVALUATOR_REL)
+    assert_close("evaluator/co_motion_emb", co_motion.numpy(), r["co_motion_emb"], EVALUATOR_REL)
+    assert_close("evaluator/motion_only_emb", model.motion_embeddings(m1, m2, r["motion_lens"]).numpy(),
+                 r["motion_only_emb"], EVALUATOR_REL)
     in_text, in_motion = model.co_embeddings(texts, m1, m2, r["motion_lens"], input_order=True)
-    np.testing.assert_allclose(in_motion.numpy(), r["direct_motion_emb"], rtol=0, atol=1e-5)
-    np.testing.assert_allclose(in_text.numpy(), r["direct_text_emb"], rtol=0, atol=1e-5)
+    assert_close("evaluator/input_order_motion_emb", in_motion.numpy(), r["direct_motion_emb"], EVALUATOR_REL)
+    assert_close("evaluator/input_order_text_emb", in_text.numpy(), r["direct_text_emb"], EVALUATOR_REL)
 
 
 def test_masked_frames_do_not_count(evaluator):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from numeric import DENOISER_REL, LOSS_REL, RO_REL, TRAINING_LOSS_REL, TRAINING_SMALL_TERM_REL, assert_close
 
 from intergen_phys.errors import ParameterError
 from intergen_phys.model.checkpoint import load_official_denoiser
@@ -19,6 +20,7 @@ def case(reference):
     return ref, norm["mean"], norm["std"]
 
 
+@pytest.mark.parity
 @pytest.mark.parametrize("cfg", ["cfgA", "cfgB"])
 def test_official_mode_matches_reference(case, cfg):
     ref, mean, std = case
@@ -26,11 +28,12 @@ def test_official_mode_matches_reference(case, cfg):
                           torch.from_numpy(ref["mask"]), torch.from_numpy(ref[f"{cfg}/t"]), mean, std,
                           t_bar=int(ref["t_bar"]), mode="official")
     for name in TERMS + ["inter_total"]:
-        # measured: equal (|diff| 0) on this build; 1e-6 relative leaves room for another CPU's float32 sums
-        want = float(ref[f"{cfg}/loss/{name}"])
-        assert float(got[name]) == pytest.approx(want, rel=1e-6, abs=0), name
+        # tests/numeric.py derives both: a mean over 42k float32 terms (LOSS_REL), RO a near-cancellation
+        assert_close(f"losses/{cfg}/{name}", float(got[name]), float(ref[f"{cfg}/loss/{name}"]),
+                     RO_REL if name == "RO" else LOSS_REL)
 
 
+@pytest.mark.parity
 def test_full_training_path_matches_reference(case, reference):
     """Network on x_t = q_sample(target, noise, t), losses on its output (the official training step)."""
     ref, mean, std = case
@@ -42,15 +45,18 @@ def test_full_training_path_matches_reference(case, reference):
     target = torch.from_numpy(ref["target"])
     b, t = target.shape[:2]
     x_t = q_sample(target.reshape(b, t, -1), torch.from_numpy(ref["full/t"]), torch.from_numpy(ref["full/noise"]))
+    # bit for bit: q_sample is element-wise (a * x0 + b * noise), the same rounding on any kernel path
     np.testing.assert_array_equal(x_t.numpy(), ref["full/x_t"])
     with torch.no_grad():
         out = model(x_t, torch.from_numpy(ref["full/t"]), torch.from_numpy(ref["full/cond"]),
                     torch.from_numpy(ref["mask"]))
-    np.testing.assert_allclose(out.numpy(), ref["full/model_output"], rtol=0, atol=3e-6)  # measured 1.9e-6
+    assert_close("losses/full/model_output", out.numpy(), ref["full/model_output"], DENOISER_REL)
     got = official_losses(out.reshape(b, t, 2, 262), target, torch.from_numpy(ref["mask"]),
                           torch.from_numpy(ref["full/t"]), mean, std, mode="official")
-    for name in TERMS:  # measured: at most 8.7e-6 relative (FC_A), from the network's 1.9e-6
-        assert float(got[name]) == pytest.approx(float(ref[f"full/loss/{name}"]), rel=2e-5, abs=0), name
+    for name in TERMS:  # the network's error carried into the losses (tests/numeric.py)
+        small = name == "RO" or name.startswith("FC")
+        assert_close(f"losses/full/{name}", float(got[name]), float(ref[f"full/loss/{name}"]),
+                     TRAINING_SMALL_TERM_REL if small else TRAINING_LOSS_REL)
 
 
 def test_fixed_mode_corrects_the_quirks(case):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from numeric import DDIM_REL, DENOISER_REL, SCHEDULE_REL, assert_close, exceeds
 
 from intergen_phys.errors import IntergenPhysError
 from intergen_phys.model.checkpoint import load_official_denoiser
@@ -10,9 +11,8 @@ from intergen_phys.model.denoiser import PRESETS, DenoiserConfig, InterDenoiser,
 from intergen_phys.model.diffusion import Schedule, cosine_betas, q_sample
 from intergen_phys.sampling.loop import ddim_loop
 
-#: Tolerances: the measured errors (4.8e-7 denoiser, 2.4e-6 DDIM) with margin, tighter than a
-#: LayerNorm eps of 1e-5 (torch's default) instead of the official 1e-6 moves them (3.7e-6, 1.1e-5).
-DENOISER_ATOL, DDIM_ATOL = 1.5e-6, 5e-6
+# Tolerances (derived in tests/numeric.py) are relative to max|want|; the LayerNorm test below shows
+# they still fail an eps of 1e-5 (torch's default) instead of the official 1e-6.
 
 TINY_OFFICIAL = DenoiserConfig(latent_dim=64, ff_size=128, num_layers=2, num_heads=4, dropout=0.0, text_dim=768)
 
@@ -26,14 +26,15 @@ def official_tiny(reference):
     return model, ref
 
 
+@pytest.mark.parity
 def test_denoiser_matches_official(official_tiny):
     model, ref = official_tiny
     with torch.no_grad():
         args = [torch.from_numpy(ref[k]) for k in ("x", "timesteps", "cond")]
         out = model(*args, torch.from_numpy(ref["mask"]))
         out_none = model(*args)
-    np.testing.assert_allclose(out.numpy(), ref["out"], rtol=0, atol=DENOISER_ATOL)
-    np.testing.assert_allclose(out_none.numpy(), ref["out_mask_none"], rtol=0, atol=DENOISER_ATOL)
+    assert_close("denoiser/out", out.numpy(), ref["out"], DENOISER_REL)
+    assert_close("denoiser/out_mask_none", out_none.numpy(), ref["out_mask_none"], DENOISER_REL)
 
 
 def test_official_prefixes_and_mismatches(official_tiny):
@@ -48,18 +49,22 @@ def test_official_prefixes_and_mismatches(official_tiny):
         load_official_denoiser(InterDenoiser(preset("tiny", text_dim=384, num_heads=4)), state)
 
 
+@pytest.mark.parity
 def test_schedule_matches_official(reference):
     ref = reference("schedule")
-    np.testing.assert_allclose(cosine_betas(), ref["betas"], rtol=0, atol=1e-15)
+    assert_close("schedule/betas", cosine_betas(), ref["betas"], SCHEDULE_REL)
     full, ddim = Schedule.build(), Schedule.build(50)
-    np.testing.assert_allclose(full.alphas_cumprod, ref["alphas_cumprod"], atol=1e-15)
-    np.testing.assert_allclose(full.posterior_variance, ref["posterior_variance"], atol=1e-15)
-    np.testing.assert_array_equal(ddim.timesteps, ref["respaced_timesteps"])
-    np.testing.assert_allclose(ddim.betas, ref["respaced_betas"], atol=1e-15)
-    np.testing.assert_allclose(ddim.alphas_cumprod_prev, ref["respaced_alphas_cumprod_prev"], atol=1e-15)
-    np.testing.assert_allclose(ddim.posterior_variance, ref["respaced_posterior_variance"], atol=1e-15)
+    assert_close("schedule/alphas_cumprod", full.alphas_cumprod, ref["alphas_cumprod"], SCHEDULE_REL)
+    assert_close("schedule/posterior_variance", full.posterior_variance, ref["posterior_variance"], SCHEDULE_REL)
+    np.testing.assert_array_equal(ddim.timesteps, ref["respaced_timesteps"])  # integers
+    assert_close("schedule/respaced_betas", ddim.betas, ref["respaced_betas"], SCHEDULE_REL)
+    assert_close("schedule/respaced_alphas_cumprod_prev", ddim.alphas_cumprod_prev,
+                 ref["respaced_alphas_cumprod_prev"], SCHEDULE_REL)
+    assert_close("schedule/respaced_posterior_variance", ddim.posterior_variance,
+                 ref["respaced_posterior_variance"], SCHEDULE_REL)
 
 
+@pytest.mark.parity
 def test_ddim_cfg_matches_official(official_tiny, reference):
     model, _ = official_tiny
     ref = reference("ddim")
@@ -67,7 +72,7 @@ def test_ddim_cfg_matches_official(official_tiny, reference):
     hook = lambda x0, step, t: (seen.append(t), x0)[1]  # noqa: E731
     out = ddim_loop(model, torch.from_numpy(ref["cond"]), torch.from_numpy(ref["noise"]), steps=50,
                     guidance=float(ref["cfg_scale"]), projection=hook)
-    np.testing.assert_allclose(out.numpy(), ref["final"], rtol=0, atol=DDIM_ATOL)
+    assert_close("ddim/final", out.numpy(), ref["final"], DDIM_REL)
     assert seen == ref["model_timesteps"].tolist()
 
 
@@ -77,16 +82,17 @@ def _wrong_layernorm_eps(model):
             module.eps = 1e-5  # the official AdaLN uses 1e-6; 1e-5 is torch's default
 
 
+@pytest.mark.parity
 def test_tolerances_catch_a_wrong_layernorm_eps(official_tiny, reference):
     model, ref = official_tiny
     _wrong_layernorm_eps(model)
     with torch.no_grad():
         out = model(*[torch.from_numpy(ref[k]) for k in ("x", "timesteps", "cond", "mask")])
-    assert np.abs(out.numpy() - ref["out"]).max() > DENOISER_ATOL
+    assert exceeds(out.numpy(), ref["out"], DENOISER_REL)
     ddim = reference("ddim")
     final = ddim_loop(model, torch.from_numpy(ddim["cond"]), torch.from_numpy(ddim["noise"]), steps=50,
                       guidance=float(ddim["cfg_scale"]))
-    assert np.abs(final.numpy() - ddim["final"]).max() > DDIM_ATOL
+    assert exceeds(final.numpy(), ddim["final"], DDIM_REL)
 
 
 def test_inpaint_holds_known_values(official_tiny):

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from numeric import REPRESENTATION_REL, assert_close
 
 from intergen_phys.data.synthetic import example_pair
 from intergen_phys.errors import ClipError, SkeletonError
@@ -8,7 +9,35 @@ from intergen_phys.motion import representation as rep
 from intergen_phys.motion.rotations import forward_kinematics, inverse_kinematics
 from intergen_phys.motion.skeleton import PARENTS, REST_OFFSETS, bone_lengths, with_bone_lengths
 
+#: The official foot-contact thresholds (reference README): squared speed in m^2/frame^2, heights in m.
+FEET_THRE, CONTACT_HEIGHTS = 0.001, {7: 0.12, 10: 0.05, 8: 0.12, 11: 0.05}
 
+
+def assert_contacts_match(name: str, got: np.ndarray, want: np.ndarray, tol: float) -> None:
+    """The four contact channels equal, except on frames where the official positions lie within
+    ``tol`` (m) of a threshold: another CPU's last-bit difference may decide those either way."""
+    positions = want[:, :66].reshape(-1, 22, 3)
+    velocity = want[:, 66:132].reshape(-1, 22, 3)
+    for channel, joint in enumerate((7, 10, 8, 11)):
+        speed2 = np.sum(velocity[:, joint] ** 2, axis=-1)
+        height = positions[:, joint, 1]
+        # d(v^2) = 2 |v| dv with dv <= 2 tol (a difference of two positions)
+        borderline = (np.abs(speed2 - FEET_THRE) <= 4 * np.sqrt(speed2) * tol) | (
+            np.abs(height - CONTACT_HEIGHTS[joint]) <= tol)
+        differ = got[:, 258 + channel] != want[:, 258 + channel]
+        assert not np.any(differ & ~borderline), f"{name}: contact {joint} differs away from a threshold"
+
+
+def assert_features_match(name: str, got: np.ndarray, want: np.ndarray) -> None:
+    """Positions, velocities and rotations within the representation's tolerance, contacts exact."""
+    scale = float(np.abs(want[:, :66]).max())  # velocities are differences of positions of this size
+    assert_close(f"{name}/positions", got[:, :66], want[:, :66], REPRESENTATION_REL)
+    assert_close(f"{name}/velocities", got[:, 66:132], want[:, 66:132], REPRESENTATION_REL, scale)
+    np.testing.assert_array_equal(got[:, 132:258], want[:, 132:258])  # copied unchanged (officially too)
+    assert_contacts_match(name, got, want, REPRESENTATION_REL * scale)
+
+
+@pytest.mark.parity
 def test_process_motion_matches_official(reference):
     ref = reference("representation")
     for k in (1, 2):
@@ -17,37 +46,43 @@ def test_process_motion_matches_official(reference):
         expected = ref[f"person{k}_data"]
         assert data.shape == expected.shape == (119, 262)
         assert data.dtype == np.float32 and quat.dtype == np.float32 and xz.dtype == np.float64
-        # bit for bit, as the README says (the quaternion maths runs in float32 torch, as officially)
-        np.testing.assert_array_equal(data, expected)
-        np.testing.assert_array_equal(quat, ref[f"person{k}_root_quat_init"])
-        np.testing.assert_array_equal(xz, ref[f"person{k}_root_pose_init_xz"])
+        # float32 einsum, norms and quaternion products: within REPRESENTATION_REL (tests/numeric.py)
+        assert_features_match(f"representation/person{k}", data, expected)
+        assert_close(f"representation/person{k}/root_quat_init", quat, ref[f"person{k}_root_quat_init"],
+                     REPRESENTATION_REL)
+        assert_close(f"representation/person{k}/root_pose_init_xz", xz, ref[f"person{k}_root_pose_init_xz"],
+                     REPRESENTATION_REL)
 
 
+@pytest.mark.parity
 def test_align_pair_matches_official(reference):
     ref = reference("representation")
     f1, q1, x1 = processing.process_motion(ref["person1_motion"])
     f2, q2, x2 = processing.process_motion(ref["person2_motion"])
     before = f2.copy()
     relative, aligned = processing.align_pair(f1, f2, q1, q2, x1, x2)
-    np.testing.assert_array_equal(relative, ref["relative"])
-    np.testing.assert_array_equal(aligned, ref["motion2_aligned"])
+    assert_close("alignment/relative", relative, ref["relative"], REPRESENTATION_REL)
+    assert_features_match("alignment/motion2_aligned", aligned, ref["motion2_aligned"])
     np.testing.assert_array_equal(f2, before)  # unlike the official code, no in-place change
     pair, rel2 = processing.process_pair(ref["person1_motion"], ref["person2_motion"])
+    # the same computation in the same process: bit for bit
     np.testing.assert_array_equal(pair[1], aligned)
     np.testing.assert_array_equal(rel2, relative)
 
 
+@pytest.mark.parity
 def test_mirror_matches_official(reference):
     ref = reference("mirror")
     mirrored = rep.mirror(ref["motion"])
-    np.testing.assert_array_equal(mirrored, ref["mirrored"])
+    np.testing.assert_array_equal(mirrored, ref["mirrored"])  # bit for bit: sign flips and swaps only
     data, quat, xz = processing.process_motion(mirrored)
-    np.testing.assert_array_equal(data, ref["mirrored_data"])
-    np.testing.assert_array_equal(quat, ref["mirrored_root_quat_init"])
-    np.testing.assert_array_equal(xz, ref["mirrored_root_pose_init_xz"])
+    assert_features_match("mirror/data", data, ref["mirrored_data"])
+    assert_close("mirror/root_quat_init", quat, ref["mirrored_root_quat_init"], REPRESENTATION_REL)
+    assert_close("mirror/root_pose_init_xz", xz, ref["mirrored_root_pose_init_xz"], REPRESENTATION_REL)
     np.testing.assert_array_equal(rep.mirror(mirrored), ref["motion"])  # an involution
 
 
+@pytest.mark.parity
 def test_joints_to_features_reproduces_official_parts(reference):
     ref = reference("representation")
     official = ref["person1_data"]
@@ -55,6 +90,7 @@ def test_joints_to_features_reproduces_official_parts(reference):
     # contacts of the first T-1 frames must agree with the official features.
     joints = rep.features_to_joints(official)
     feats = rep.joints_to_features(joints, rotations=official[:, 132:258])
+    # bit for bit: positions pass through, velocities are one float32 subtraction (element-wise)
     np.testing.assert_array_equal(feats[:, :132], official[:-1, :132])
     np.testing.assert_array_equal(feats[:, 258:], official[:-1, 258:])
     same = rep.joints_to_features(joints, rotations=official[:, 132:258], keep_length=True)
