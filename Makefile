@@ -18,8 +18,11 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# The reaction sample holds the captured CMU handshake partner when ../shared is beside the clone.
+PARTNER := $(wildcard ../shared/data/cmu/pairs/18_01.bvh ../shared/data/cmu/pairs/19_01.bvh)
+
 demo: $(STAMP)
-	HF_HUB_OFFLINE=1 $(BIN)/intergen-phys demo --out out/demo
+	HF_HUB_OFFLINE=1 $(BIN)/intergen-phys demo --out out/demo $(if $(word 2,$(PARTNER)),--partner $(PARTNER))
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

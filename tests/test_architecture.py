@@ -30,3 +30,17 @@ def test_curated_api_resolves_every_name():
     for name in intergen_phys.__all__:
         assert getattr(intergen_phys, name) is not None, name
     assert intergen_phys.load_clip.__module__ == "intergen_phys.formats.clip"
+
+
+def test_no_module_reaches_outside_the_package():
+    """Paths beside a checkout (``../shared``, ``parents[3]``) do not exist in an installed wheel:
+    data comes from package resources or from a path the user names (tests/test_install.py runs it)."""
+    import re
+    from pathlib import Path
+
+    package = Path(__file__).resolve().parents[1] / "intergen_phys"
+    pattern = re.compile(r"parents\[[2-9]\]|/\s*[\"']shared[\"']|Path\([\"']\.\./shared")  # path building, not prose
+    offenders = [f"{path.relative_to(package)}:{n}" for path in sorted(package.rglob("*.py"))
+                 for n, line in enumerate(path.read_text().splitlines(), 1)
+                 if pattern.search(line) and not line.lstrip().startswith("#")]
+    assert not offenders, offenders

@@ -16,8 +16,7 @@ def test_python_m_runs_the_same_cli(tmp_path):
 
 def test_demo_samples_audits_and_renders(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--frames", "24", "--project", "end2",
-                 "--cmu", str(tmp_path / "none")]) == 0
+    assert main(["demo", "--out", str(out), "--frames", "24", "--project", "end2"]) == 0
     plain, projected = load_clip(out / "plain.npz"), load_clip(out / "projected.npz")
     assert plain.num_frames == projected.num_frames == 24 and "projection" in projected.meta
     report = json.loads((out / "report.json").read_text())
@@ -29,11 +28,20 @@ def test_demo_samples_audits_and_renders(tmp_path, capsys):
 
 def test_demo_holds_the_captured_partner(cmu_dir, tmp_path, capsys):
     out = tmp_path / "demo"
+    pair = [str(cmu_dir / "pairs" / "18_01.bvh"), str(cmu_dir / "pairs" / "19_01.bvh")]
     assert main(["demo", "--out", str(out), "--frames", "24", "--project", "end1", "--no-render",
-                 "--cmu", str(cmu_dir)]) == 0
+                 "--partner", *pair]) == 0
     reaction = load_clip(out / "reaction.npz")
-    assert reaction.num_frames == 74 and reaction.meta["controls"]["given"]["max_error_m"] < 1e-5
-    assert "held as person 2" in capsys.readouterr().out
+    given = reaction.meta["controls"]["given"]
+    assert reaction.num_frames == 74 and given["max_error_m"] < 1e-5 and given["source"].endswith("19_01.bvh")
+    assert "19_01.bvh held as person 2" in capsys.readouterr().out
+
+
+def test_demo_partner_is_read_before_the_model(tmp_path, capsys):
+    (tmp_path / "junk.bvh").write_text("HIERARCHY\nnot a skeleton\n")
+    assert main(["demo", "--out", str(tmp_path / "demo"), "--partner", str(tmp_path / "junk.bvh")]) == 2
+    err = capsys.readouterr().err
+    assert "junk.bvh" in err and err.count("\n") == 1 and not (tmp_path / "demo" / "plain.npz").exists()
 
 
 def test_demo_checks_its_output_folder_first(tmp_path, capsys):

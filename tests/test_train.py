@@ -124,3 +124,38 @@ def test_torchrun_two_processes_keep_identical_weights(interhuman_root, tmp_path
     assert digests[0] == digests[1]
     assert read_checkpoint(out / "model.pt")["info"]["steps"] == 3
     assert done.stdout.count("3 steps in") == 1  # only rank 0 prints the summary
+
+
+def test_resume_takes_the_runs_options_and_refuses_a_differing_one(interhuman_root, tmp_path, capsys):
+    """``train --resume RUN`` alone continues with the options the run started with; one given again
+    must match (named when it does not), --steps may extend the run."""
+    from intergen_phys.cli import main
+
+    run = tmp_path / "run"
+    args = [str(a) for a in _tiny_args(interhuman_root, run, 6)]
+    assert main(["train", *args, "--save-every", "2", "--stop-after", "2", "--seed", "3"]) == 0
+    assert read_checkpoint(run / "last.pt")["training"]["step"] == 2
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run), "--seed", "4"]) == 2
+    err = capsys.readouterr().err
+    assert "--seed 4 differs from the run being resumed (3)" in err and err.count("\n") == 1
+    assert main(["train", "--resume", str(run), "--warmup", "5"]) == 2
+    assert "--warmup 5 differs" in capsys.readouterr().err
+    assert read_checkpoint(run / "last.pt")["training"]["step"] == 2  # the refusals touched nothing
+    assert main(["train", "--resume", str(run), "--seed", "3", "--config", "tiny"]) == 0  # matching: fine
+    saved = read_checkpoint(run / "last.pt")
+    assert saved["training"]["step"] == 6 and saved["training"]["options"]["seed"] == 3
+    assert saved["training"]["options"]["batch_size"] == 4  # from the run, not the default 16
+    assert main(["train", "--resume", str(run), "--steps", "8"]) == 0  # more steps extend it
+    assert read_checkpoint(run / "last.pt")["training"]["step"] == 8
+
+
+def test_resume_and_new_run_errors(interhuman_root, tmp_path, capsys):
+    from intergen_phys.cli import main
+
+    assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2
+    assert "nothing to resume: no last.pt" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path / "new")]) == 2
+    assert "a new run needs --data" in capsys.readouterr().err
+    assert main(["train", "--resume"]) == 2
+    assert "--resume needs the run folder" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from intergen_phys.cli.common import (
@@ -12,10 +13,10 @@ from intergen_phys.cli.common import (
     projection_from_args,
     schedule_of,
 )
+from intergen_phys.errors import IntergenPhysError
 
 DEFAULT_PROMPT = "two people walk toward each other and stop face to face"
-#: Where the CMU data lies beside a clone of this repository (the held handshake partner).
-DEFAULT_CMU = Path(__file__).resolve().parents[3] / "shared" / "data" / "cmu"
+DEFAULT_PARTNER_PROMPT = "two people walk, shake hands"
 CANNOT = ("The shipped model has seen one real interaction (the CMU handshake) and scenes composed from "
           "single-person capture: it walks, runs, stands, approaches, passes and walks beside; it does not "
           "make hand contact, hug, fight or dance (see MODEL_CARD.md).")
@@ -30,9 +31,15 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     add_projection_options(p, "end4")
     p.add_argument("--checkpoint", help="default: the shipped demo checkpoint")
-    p.add_argument("--cmu", default=str(DEFAULT_CMU),
-                   help="the CMU folder whose captured handshake partner the reaction sample holds "
-                        "(default ../shared/data/cmu beside the clone; skipped when absent)")
+    p.add_argument("--partner", nargs="+", metavar="CLIP_OR_BVH",
+                   help="a captured partner for the reaction sample: a clip, or one or two BVH files (e.g. the "
+                        "CMU handshake 18_01.bvh 19_01.bvh, which `make demo` passes when ../shared is beside "
+                        "the clone); without it the reaction sample is skipped")
+    p.add_argument("--partner-person", type=int, choices=(1, 2), default=2,
+                   help="which person of --partner is held (and its place in the reaction; default 2, "
+                        "1 for a one-person input)")
+    p.add_argument("--partner-prompt", default=DEFAULT_PARTNER_PROMPT,
+                   help=f"the reaction sample's prompt (default {DEFAULT_PARTNER_PROMPT!r})")
     p.add_argument("--no-render", action="store_true", help="skip the animation")
     p.set_defaults(func=demo)
 
@@ -43,8 +50,10 @@ def demo(args: argparse.Namespace) -> int:
     everything is."""
     out = check_output_folder(args.out)
     projection = projection_from_args(args)
+    held = _held_partner(args.partner, args.partner_person) if args.partner else None  # read before the model
 
     from intergen_phys.audit import run_audit, write_report
+    from intergen_phys.sampling.controls import Controls
     from intergen_phys.sampling.sampler import Sampler
     from intergen_phys.viz import render_clip
 
@@ -52,8 +61,10 @@ def demo(args: argparse.Namespace) -> int:
     plain, projected = (sampler.sample([args.prompt], frames=args.frames, seed=args.seed, projection=schedule)[0]
                         for schedule in (None, projection))
     paths = {"plain": plain.save(out / "plain.npz"), "projected": projected.save(out / "projected.npz")}
-    reaction = _reaction(sampler, Path(args.cmu), args.seed, projection)
-    if reaction is not None:
+    reaction = None
+    if held is not None:
+        reaction = sampler.sample([args.partner_prompt], frames=held.joints.shape[0], seed=args.seed,
+                                  projection=projection, controls=Controls(held=held))[0]
         paths["reaction"] = reaction.save(out / "reaction.npz")
     report = run_audit(list(paths.values()), plot_dir=out / "plots", progress=False)
     files = write_report(report, out)
@@ -74,7 +85,7 @@ def demo(args: argparse.Namespace) -> int:
         print(f"reaction: the captured partner {Path(given['source']).name if given['source'] else ''} held as person "
               f"{given['person']} (unchanged to {given['max_error_m']:.1e} m), the other generated")
     else:
-        print(f"reaction sample skipped: no CMU data at {args.cmu}")
+        print("reaction sample skipped: no --partner given (a captured clip or BVH pair to hold)")
     outputs = [*paths.values(), *files, *sorted((out / "plots").glob("*.png"))]
     if not args.no_render:
         animation, backend = render_clip(projected, out / "projected.gif", width=320, height=240, progress=True)
@@ -87,16 +98,19 @@ def demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _reaction(sampler, cmu: Path, seed: int, projection):
-    """Person 2 of the captured handshake held, person 1 generated (``None`` without the data)."""
-    pair = [cmu / "pairs" / "18_01.bvh", cmu / "pairs" / "19_01.bvh"]
-    if not all(p.is_file() for p in pair):
-        return None
-    from intergen_phys.formats.convert import bvh_to_clip
-    from intergen_phys.sampling.controls import Controls, HeldPerson
+def _held_partner(paths: list[str], person: int):
+    """The captured partner the reaction sample holds as person ``person`` (1-based): that person of
+    a two-person clip or BVH pair, or the only person of a one-person input; read and checked before
+    the model loads."""
+    from intergen_phys.formats.convert import load_input
+    from intergen_phys.motion.world_check import check_world
+    from intergen_phys.sampling.controls import HeldPerson
 
-    handshake = bvh_to_clip(pair)
-    held = HeldPerson.from_clip(handshake, 1)
-    held = HeldPerson(held.joints, held.slot, held.rotations, str(pair[1]))
-    return sampler.sample(["two people walk, shake hands"], frames=handshake.num_frames, seed=seed,
-                          projection=projection, controls=Controls(held=held))[0]
+    if len(paths) > 2:
+        raise IntergenPhysError(f"--partner takes one clip or one or two BVH files, got {len(paths)} paths")
+    clip = load_input(paths)
+    for warning in check_world(clip.joints, paths[0]):
+        print(f"warning: {paths[0]}: {warning}", file=sys.stderr)
+    held = HeldPerson.from_clip(clip, person - 1)
+    source = paths[person - 1] if len(paths) == 2 else paths[0]  # the held person's own file
+    return HeldPerson(held.joints, held.slot, held.rotations, source)
