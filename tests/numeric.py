@@ -69,7 +69,8 @@ DDIM_REL = 4e-6
 #: forward kinematics, velocities and distances): a mean of N = 42k terms in another summation order
 #: differs by sqrt(N) * F32_EPS ~ 2.5e-5 relative at worst, typically far less (pairwise summation:
 #: log2(N) * F32_EPS = 1.8e-6). The reference README suggests rtol 1e-5: taken. A loss mask from the
-#: wrong batch item changes the per-person terms and simple by 3.9e-3 to 1.0 relative: caught (tests/test_tolerances.py).
+#: wrong batch item changes the per-person terms and simple by 3.9e-3 to 1.0 relative: caught
+#: (tests/test_tolerances.py).
 LOSS_REL = 1e-5
 
 #: RO (relative orientation) is the mean of squared differences of two persons' float32 facing

@@ -69,6 +69,8 @@ def test_project_checkpoint_round_trip(tmp_path):
     save_checkpoint(half, model, "tiny", norm, weights_dtype=torch.float16)
     assert half.stat().st_size < 0.6 * path.stat().st_size
     with torch.no_grad():
+        # fp16 weights: each rounded by <= 2**-11 = 4.9e-4 relative; a tiny network's outputs of order 1
+        # move by ~sqrt(fan-in) times that per layer: 1e-2 (an unconverted or garbled load differs by ~1)
         assert torch.allclose(load_model(half).model(x, t, cond), model(x, t, cond), atol=1e-2)
 
 

@@ -105,7 +105,10 @@ def test_inverse_kinematics_recovers_positions():
     offsets = np.zeros((22, 3))
     offsets[1:] = REST_OFFSETS[1:] / np.linalg.norm(REST_OFFSETS[1:], axis=-1, keepdims=True) * lengths[:, None]
     recon = forward_kinematics(joints[:, 0], local, offsets)
-    # The synthetic motion is built from these rest directions: exact up to float error.
+    # The synthetic motion is built from these rest directions: exact up to float error. It is stored
+    # in float32 (coordinates up to ~3 m: 1.8e-7 per rounding), the IK and FK run in float64 down a
+    # chain of up to 7 bones: 7 * 1.8e-7 = 1.3e-6 worst; 1e-6 has held on every path tried (bone
+    # directions are unit vectors, so errors do not grow along the chain)
     assert np.abs(recon - joints).max() < 1e-6
     six = rep.local_rotations_6d(joints)
     assert six.shape == (joints.shape[0], 21, 6)

@@ -84,6 +84,9 @@ def test_normalised_sampler_output_is_caught(tmp_path, reference):
     np.save(raw, normalizer.normalize(features).transpose(1, 0, 2))
     with pytest.raises(FormatError, match="raw.npy: looks like normalised network output.*--mean and --std"):
         sampler_to_clip(raw)
+    # float32 normalise/denormalise of positions up to ~3 m (1e-6 at most) then joints rebuilt from
+    # features: 1e-3 is loose on purpose, what it checks is the de-normalisation itself (a missing
+    # one is off by metres)
     assert np.abs(sampler_to_clip(raw, normalizer).joints - joints[:, :-1]).max() < 1e-3
     plain = tmp_path / "plain.npy"
     np.save(plain, features.transpose(1, 0, 2))
