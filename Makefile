@@ -22,7 +22,7 @@ venv: $(STAMP)
 PARTNER := $(wildcard ../shared/data/cmu/pairs/18_01.bvh ../shared/data/cmu/pairs/19_01.bvh)
 
 demo: $(STAMP)
-	HF_HUB_OFFLINE=1 $(BIN)/intergen-phys demo --out out/demo $(if $(word 2,$(PARTNER)),--partner $(PARTNER))
+	HF_HUB_OFFLINE=1 $(BIN)/intergen-phys demo --out out/demo --force $(if $(word 2,$(PARTNER)),--partner $(PARTNER))
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -44,7 +44,26 @@ def work(tmp_path):
     np.save(tmp_path / "normalised.npy", ((features - features.mean((0, 1))) / (features.std((0, 1)) + 1e-3))
             .transpose(1, 0, 2))
     (tmp_path / "folder").mkdir()
+    (tmp_path / "notes.npz").write_text("a text file named like a clip\n")
+    bvh = _small_bvh()
+    (tmp_path / "motion.npz").write_text(bvh)
+    head, _, last = bvh.rstrip("\n").rpartition("\n")
+    (tmp_path / "cut.bvh").write_text(head + "\n" + " ".join(last.split()[:5]) + "\n")  # the last line cut short
+    (tmp_path / "extra.bvh").write_text(bvh + last + "\n")  # one row more than the header says
+    (tmp_path / "far.csv").write_text("frame,person,x,z\n10,1,1e9,0\n")
+    (tmp_path / "overlap.txt").write_text("0:60 walk\n40:120 stop\n")
+    (tmp_path / "past.txt").write_text("0:60 walk\n60:500 stop\n")
+    (tmp_path / "old_report").mkdir()
+    (tmp_path / "old_report" / "report.json").write_text("{}")
     return tmp_path
+
+
+def _small_bvh() -> str:
+    """A two-joint BVH of four frames."""
+    return ("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+            "Yrotation\n JOINT Spine\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+            "  End Site\n  {\n   OFFSET 0 10 0\n  }\n }\n}\nMOTION\nFrames: 4\nFrame Time: 0.0333333\n"
+            + "".join(f"0 90 {k} 0 0 0 0 0 0\n" for k in range(4)))
 
 
 # (argv, what the line must name, the output that must not exist); "{w}" is the work folder
@@ -100,6 +119,41 @@ CASES = {
     "demo --out a file": (["demo", "--out", "{w}/text.txt"], "--out must be a folder", None),
     "demo --frames 0": (["demo", "--out", "{w}/d", "--frames", "0"], "--frames", "d"),
     "build-cmu missing folder": (["data", "build-cmu", "{w}/none", "--out", "{w}/b"], "no such CMU folder", "b"),
+    # every error names its file or option
+    "audit a missing path": (["audit", "{w}/none", "--out", "{w}/a"], "none: nothing could be audited", "a"),
+    "audit an empty folder": (["audit", "{w}/folder", "--out", "{w}/a"], "folder: nothing could be audited", "a"),
+    "train --data missing": (["train", "--data", "{w}/nope", "--out", "{w}/run"], "nope: no such folder", "run"),
+    # messages that point the right way
+    "render a text file named .npz": (["render", "{w}/notes.npz", "--out", "{w}/r.gif"],
+                                      "notes.npz: this is a text file, not NumPy data: expected a clip", "r.gif"),
+    "audit a BVH file named .npz": (["audit", "{w}/motion.npz", "--out", "{w}/a"],
+                                    "motion.npz: this is a BVH motion file, not NumPy data", "a"),
+    "convert a cut BVH": (["convert", "{w}/cut.bvh", "--out", "{w}/c.npz"], "row 4 of 4 has 5 values", "c.npz"),
+    "sample --approach reversed": (["sample", "hug", "--out", "{w}/o.npz", "--approach", "0.4@100:60"],
+                                   "--approach frames 100:60 are reversed", "o.npz"),
+    # values checked at the door
+    "convert a BVH longer than its header": (["convert", "{w}/extra.bvh", "--out", "{w}/c.npz"],
+                                             "header says 4 frames, but the file has 5", "c.npz"),
+    "sample --targets out of reach": (["sample", "hug", "--out", "{w}/o.npz", "--targets", "{w}/far.csv"],
+                                      "out of reach", "o.npz"),
+    "sample --guidance -1": (["sample", "hug", "--out", "{w}/o.npz", "--guidance", "-1"], "--guidance must be",
+                             "o.npz"),
+    "sample --timeline overlapping": (["sample", "--timeline", "{w}/overlap.txt", "--out", "{w}/o.npz"],
+                                      "overlaps the entry before it", "o.npz"),
+    "sample --timeline past the clip": (["sample", "--timeline", "{w}/past.txt", "--out", "{w}/o.npz",
+                                         "--frames", "120"], "reaches past the clip's 120 frames", "o.npz"),
+    "sample a 5000-character prompt": (["sample", "x" * 5000, "--out", "{w}/o.npz"], "has 5000 characters",
+                                       "o.npz"),
+    "sample --frames 1000000": (["sample", "hug", "--out", "{w}/o.npz", "--frames", "1000000"], "pass --force",
+                                "o.npz"),
+    "sample --threads 0": (["sample", "hug", "--out", "{w}/o.npz", "--threads", "0"], "--threads must be >= 1",
+                           "o.npz"),
+    # nothing overwritten by surprise
+    "sample onto an existing clip": (["sample", "hug", "--out", "{w}/clip.npz"], "clip.npz already exists; pass "
+                                     "--force", None),
+    "convert onto an existing clip": (["convert", "{w}/clip.npz", "--out", "{w}/clip.npz"], "already exists", None),
+    "audit onto an existing report": (["audit", "{w}/clip.npz", "--out", "{w}/old_report"], "report.json already "
+                                      "exists", None),
 }
 
 
@@ -144,7 +198,7 @@ def test_ctrl_c_while_sampling_keeps_nothing_half_written(work, capsys, monkeypa
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sampler.Sampler, "sample", interrupted)
+    monkeypatch.setattr(sampler.Sampler, "iter_sample", interrupted)
     assert main(["sample", "hug", "--out", f"{work}/o.npz", "--steps", "2", "--frames", "10"]) == 130
     err = capsys.readouterr().err
     assert err.strip() == "interrupted: nothing was written" and not (work / "o.npz").exists()

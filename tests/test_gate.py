@@ -144,7 +144,9 @@ def test_gate_reads_a_baseline_path_and_checks_its_options(tmp_path):
     path.write_text(json.dumps(_report({"skate": 0}, 20)))
     assert gate(_report({"skate": 6}, 20), path)[0].startswith("skate: 0.300")
     assert gate(_report({"skate": 6}, 20), str(path)) == gate(_report({"skate": 6}, 20), read_report(path))
-    for bad, match in ((tmp_path / "none.json", "not found"), (tmp_path, "is a folder")):
+    assert read_report(tmp_path) == read_report(path)  # the report's folder names it too (as audit merge takes)
+    (tmp_path / "empty").mkdir()
+    for bad, match in ((tmp_path / "none.json", "not found"), (tmp_path / "empty", "holds no report.json")):
         with pytest.raises(IntergenPhysError, match=match):
             read_report(bad)
     (tmp_path / "text.json").write_text("not json")

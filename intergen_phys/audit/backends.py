@@ -30,31 +30,61 @@ def serial_results(run: Callable, jobs: Sequence) -> Iterator[Result]:
     yield from map(run, jobs)
 
 
-def _pool_round(run: Callable, jobs: Sequence, workers: int) -> tuple[list[Result], list]:
-    """Run ``jobs`` in one pool: the results, and the jobs a broken pool took down."""
+def _quiet_worker() -> None:
+    """A pool worker ignores Ctrl-C: the terminal sends SIGINT to the whole process group, and the
+    parent, not each worker, decides what stops (it ends the workers itself, without tracebacks)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End a pool now: queued jobs cancelled, running workers terminated (a job is whole or absent)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() forgets them
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(timeout=2)
+
+
+def _pool_round(run: Callable, jobs: Sequence, workers: int, broken: list) -> Iterator[Result]:
+    """Run ``jobs`` in one pool, yielding each result as it finishes; the jobs a broken pool took
+    down are appended to ``broken``. Interrupted (Ctrl-C, or the caller stops iterating), the
+    workers are ended at once."""
     context = multiprocessing.get_context("spawn")
-    done, broken = [], []
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_quiet_worker)
+    finished = False
+    try:
         futures = {pool.submit(run, job): job for job in jobs}
         for future in as_completed(futures):
             try:
-                done.append(future.result())
+                result = future.result()
             except BrokenProcessPool:
                 broken.append(futures[future])
-    return done, broken
+                continue
+            yield result
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:
+            _stop_workers(pool)
 
 
 def pool_results(run: Callable, jobs: Sequence, workers: int, name_of: Callable) -> Iterator[Result]:
-    """Jobs in ``workers`` spawned processes; a crashing job is isolated and reported (module docstring)."""
-    done, broken = _pool_round(run, jobs, workers)
-    yield from done
+    """Jobs in ``workers`` spawned processes, streamed as they finish; a crashing job is isolated and
+    reported (module docstring)."""
+    broken: list = []
+    yield from _pool_round(run, jobs, workers, broken)
     if not broken:
         return
-    done, broken = _pool_round(run, broken, workers)  # the jobs the crash took down, again
-    yield from done
-    for job in broken:  # each alone: only the one that kills its worker fails
-        alone, crashed = _pool_round(run, [job], 1)
-        yield from alone
+    again: list = []
+    yield from _pool_round(run, broken, workers, again)  # the jobs the crash took down, again
+    for job in again:  # each alone: only the one that kills its worker fails
+        crashed: list = []
+        yield from _pool_round(run, [job], 1, crashed)
         for job in crashed:
             yield name_of(job), None, CRASHED.format("its process exited abruptly")
 

@@ -83,8 +83,13 @@ def real_capture_rates(baseline: dict | None = None) -> Rates:
 
 
 def read_report(path: str | Path) -> dict:
-    """An audit report from ``report.json``; one clear error when it is missing or not a report."""
+    """An audit report from ``report.json`` (or the report folder holding it); one clear error when
+    it is missing or not a report."""
     path = Path(path)
+    if path.is_dir():
+        if not (path / "report.json").is_file():
+            raise IntergenPhysError("folder holds no report.json (an audit report folder is expected)", path)
+        path = path / "report.json"
     try:
         report = json.loads(path.read_text(encoding="utf-8"))
         report["summary"]["artifact_rates"], report["summary"]["clips"]
@@ -121,10 +126,24 @@ def compare(current: Rates, baseline: Rates, alpha: float = DEFAULT_GATE_ALPHA,
     return changes
 
 
-def gate(report: dict, baseline: dict | str | Path, tolerance: float = DEFAULT_GATE_TOLERANCE,
+#: The name of the shipped real-capture baseline wherever a baseline is asked for.
+REAL = "real"
+
+
+def baseline_rates(baseline: dict | str | Path) -> Rates:
+    """The rates of a baseline: an audit report (a dict, its ``report.json`` or its folder) or
+    ``"real"``, the shipped real-capture baseline. The CLI's ``--gate`` and the Python gates read
+    baselines through this one function."""
+    if isinstance(baseline, dict):
+        return report_rates(baseline)
+    if isinstance(baseline, str) and baseline == REAL and not Path(baseline).exists():
+        return real_capture_rates()
+    return report_rates(read_report(baseline))
+
+
+def gate(report: dict, baseline: dict | str | Path | Rates, tolerance: float = DEFAULT_GATE_TOLERANCE,
          alpha: float = DEFAULT_GATE_ALPHA) -> list[str]:
-    """The failures (one line each) of ``report`` against a baseline report (a dict, or the
-    path of its ``report.json``)."""
-    baseline = baseline if isinstance(baseline, dict) else read_report(baseline)
-    changes = compare(report_rates(report), report_rates(baseline), alpha, tolerance)
+    """The failures (one line each) of ``report`` against a baseline (see :func:`baseline_rates`)."""
+    rates = baseline if isinstance(baseline, Rates) else baseline_rates(baseline)
+    changes = compare(report_rates(report), rates, alpha, tolerance)
     return [c.describe() for c in changes if c.failed]

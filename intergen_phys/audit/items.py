@@ -54,8 +54,10 @@ def collect_items(paths: Sequence[str | Path]) -> tuple[list[Item], dict[str, st
             else:
                 found = sorted(path.rglob("*.npz"))
                 items += [Item(str(p.relative_to(path).with_suffix("")), "clip", (str(p),)) for p in found]
-                if not found:
-                    bad[str(path)] = "folder holds no clips (.npz) and is not an InterHuman folder"
+                motions = folder_bvh_items(path)
+                items += motions
+                if not found and not motions:
+                    bad[str(path)] = "folder holds no clips (.npz) or BVH files and is not an InterHuman folder"
         elif path.suffix.lower() == ".npy":
             items.append(Item(path.stem, "interhuman", (str(path),)))
         elif path.exists() or path.suffix.lower() == ".npz":
@@ -64,6 +66,25 @@ def collect_items(paths: Sequence[str | Path]) -> tuple[list[Item], dict[str, st
             bad[str(path)] = "no such file or folder"
     flush_bvh()
     return items, bad
+
+
+def folder_bvh_items(folder: Path) -> list[Item]:
+    """The BVH files under ``folder`` as items: ``NAME_p1.bvh`` with ``NAME_p2.bvh`` as one two-person
+    item (the naming ``convert`` writes), every other BVH file as a one-person item."""
+    import re
+
+    files = sorted(folder.rglob("*.bvh"))
+    pattern = re.compile(r"^(.*)_p([12])$")
+    pairs: dict[Path, dict[str, Path]] = {}
+    for f in files:
+        match = pattern.match(f.stem)
+        if match:
+            pairs.setdefault(f.with_name(match.group(1)), {})[match.group(2)] = f
+    paired = {f for group in pairs.values() if len(group) == 2 for f in group.values()}
+    items = [Item(str(base.relative_to(folder)), "bvh", (str(group["1"]), str(group["2"])))
+             for base, group in sorted(pairs.items()) if len(group) == 2]
+    items += [Item(str(f.relative_to(folder).with_suffix("")), "bvh", (str(f),)) for f in files if f not in paired]
+    return items
 
 
 def parse_shard(text: str | None) -> tuple[int, int] | None:

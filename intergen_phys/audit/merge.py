@@ -40,8 +40,12 @@ def merge_reports(reports: Sequence[dict], sources: Sequence[str] | None = None)
                 owner[name] = source
                 target[name] = entry
     clips = dict(sorted(clips.items()))
-    return {"clips": clips, "bad": dict(sorted(bad.items())), "summary": summarize(clips), "params": params,
-            "shard": None}
+    merged = {"clips": clips, "bad": dict(sorted(bad.items())), "summary": summarize(clips), "params": params,
+              "shard": None}
+    inputs = list(dict.fromkeys(i for report in reports for i in report.get("inputs", [])))
+    if inputs:  # shards of one audit name the same inputs
+        merged["inputs"] = inputs
+    return merged
 
 
 def merge_report_files(paths: Sequence[str | Path]) -> dict:

@@ -29,8 +29,12 @@ def report_markdown(report: dict) -> str:
     s = report["summary"]
     thresholds = report["params"]["thresholds"]
     lines = ["# Physics audit", "", f"{s['clips']} clips audited, {len(report['bad'])} bad items. Flags compare each "
-             "clip with thresholds derived from real motion capture (`scripts/real_baseline.py`).", "",
-             "## Verdicts", ""]
+             "clip with thresholds derived from real motion capture (`scripts/real_baseline.py`).", ""]
+    if report.get("partial"):
+        remaining = report["partial"]["remaining"]
+        lines += [f"**Partial report**: interrupted with {len(remaining)} clip(s) not audited; "
+                  "`intergen-phys audit --resume REPORT_FOLDER` audits them and completes this report.", ""]
+    lines += ["## Verdicts", ""]
     lines += [f"- `{name}`: {m.get('verdict', ', '.join(m['flags']) or 'clean')}"
               for name, m in report["clips"].items()]
     lines += ["", "## Artifact rates (fraction of clips flagged)", "",
@@ -85,9 +89,10 @@ def report_markdown(report: dict) -> str:
 def report_csv(report: dict) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf)
-    writer.writerow(["clip", *CSV_METRICS, "flags"])
+    writer.writerow(["clip", "source", *CSV_METRICS, "flags"])
     for name, m in report["clips"].items():
-        writer.writerow([name, *(m.get(k) for k in CSV_METRICS), ";".join(m["flags"])])
+        writer.writerow([name, ";".join(m.get("source") or []), *(m.get(k) for k in CSV_METRICS),
+                         ";".join(m["flags"])])
     return buf.getvalue()
 
 

@@ -13,10 +13,11 @@ from tqdm import tqdm
 
 from intergen_phys.audit.baseline import verdict
 from intergen_phys.audit.items import Item, collect_items, shard_items, unique_names
-from intergen_phys.errors import IntergenPhysError
+from intergen_phys.errors import IntergenPhysError, ParameterError
 from intergen_phys.formats.clip import Clip
 from intergen_phys.motion.world_check import check_world
 from intergen_phys.physics.metrics import ARTIFACTS, ClipMetrics, MetricParams, measure, params_dict
+from intergen_phys.threads import worker_environment
 
 SUMMARY_METRICS = ("penetration_max_m", "penetration_mean_m", "penetration_frame_ratio", "separation_depth_max_m",
                    "collision_rate",
@@ -47,10 +48,19 @@ def audit_clip(clip: Clip, params: MetricParams | None = None) -> ClipMetrics:
 CRASH_ON = "INTERGEN_PHYS_TEST_CRASH_ON"
 
 
+#: Fault injection for the tests: each clip takes at least this many seconds (an interrupt can then
+#: land while clips are in flight).
+DELAY = "INTERGEN_PHYS_TEST_DELAY_S"
+
+
 def _audit_one(args: tuple[Item, MetricParams, Path | None]) -> tuple[str, dict | None, str | None]:
     item, params, plot_dir = args
     if os.environ.get(CRASH_ON) == item.name:
         os._exit(70)
+    if os.environ.get(DELAY):
+        import time
+
+        time.sleep(float(os.environ[DELAY]))
     try:
         clip = item.load()
         result = audit_clip(clip, params)
@@ -67,7 +77,7 @@ def _audit_one(args: tuple[Item, MetricParams, Path | None]) -> tuple[str, dict 
 
 
 #: Worker environment: one compute thread each (numpy's BLAS), so N workers use N cores.
-_ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+_ONE_THREAD = worker_environment(1)
 
 
 @contextlib.contextmanager
@@ -102,42 +112,80 @@ def summarize(clips: dict[str, dict]) -> dict:
     return summary
 
 
-def run_audit(paths: Sequence[str | Path], params: MetricParams | None = None, workers: int = 1,
-              shard: tuple[int, int] | None = None, plot_dir: Path | None = None, progress: bool = True,
-              ray_address: str | None = None) -> dict:
+class AuditInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped an audit; ``report`` holds the clips finished so far, marked ``partial`` with
+    the names still to do (``audit --resume`` finishes them)."""
+
+    def __init__(self, report: dict) -> None:
+        super().__init__("audit interrupted")
+        self.report = report
+
+
+def run_audit(paths: Sequence[str | Path] | str | Path, params: MetricParams | None = None, workers: int = 1,
+              shard: tuple[int, int] | None = None, plot_dir: str | Path | None = None, progress: bool = True,
+              ray_address: str | None = None, resume: dict | None = None) -> dict:
     """Audit everything under ``paths``; returns the report dict (see :func:`write_report`).
 
     ``workers > 1`` runs the clips in local processes; ``ray_address`` (``local``, ``auto`` or
     a cluster address) as Ray tasks instead (:mod:`intergen_phys.audit.backends`). Results
-    are the same whichever runs them.
+    are the same whichever runs them. ``resume``: an earlier (partial) report of the same inputs and
+    parameters; its clips are kept and only the others audited. Ctrl-C raises
+    :class:`AuditInterrupted` carrying the partial report.
     """
     from intergen_phys.audit import backends
 
+    if isinstance(paths, (str, Path)):  # one path, not a sequence of characters
+        paths = [paths]
+    if params is not None and not isinstance(params, MetricParams):
+        raise ParameterError("params", f"must be MetricParams, got {type(params).__name__} {params!r}; run_audit "
+                             "returns the report: write it with write_report(report, folder)")
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ParameterError("workers", f"must be an int >= 1 (processes), got {workers!r}")
     params = MetricParams() if params is None else params
     items, bad = collect_items(paths)
     items = unique_names(shard_items(items, shard))
+    clips: dict[str, dict] = {}
+    if resume is not None:
+        if resume.get("params") != params_dict(params):
+            raise IntergenPhysError("the report being resumed was made with other metric parameters")
+        clips.update(resume.get("clips", {}))
+        done = set(clips)
+        items = [it for it in items if it.name not in done]
+    plot_dir = None if plot_dir is None else Path(plot_dir)
     if plot_dir is not None:
         plot_dir.mkdir(parents=True, exist_ok=True)
-    clips: dict[str, dict] = {}
     jobs = [(it, params, plot_dir) for it in items]
     name_of = lambda job: job[0].name  # noqa: E731
-    bar = tqdm(total=len(jobs), desc="audit", disable=not progress, unit="clip")
-    with contextlib.ExitStack() as stack:
-        if ray_address is not None:
-            results: Iterable = backends.ray_results(_audit_one, jobs, ray_address, max(workers, 1), name_of,
-                                                     env=_ONE_THREAD)
-        elif workers > 1 and len(jobs) > 1:
-            stack.enter_context(_worker_environment())
-            results = backends.pool_results(_audit_one, jobs, workers, name_of)
-        else:
-            results = backends.serial_results(_audit_one, jobs)
-        for name, metrics, reason in results:
-            bar.update(1)
-            if metrics is None:
-                bad[name] = reason
+    bar = tqdm(total=len(jobs), desc="audit", disable=not progress or not jobs, unit="clip")
+    sources = {it.name: list(it.paths) for it in items}
+
+    def report_of(partial: bool) -> dict:
+        ordered = dict(sorted(clips.items()))
+        report = {"clips": ordered, "bad": dict(sorted(bad.items())), "summary": summarize(ordered),
+                  "params": params_dict(params), "shard": None if shard is None else f"{shard[0]}/{shard[1]}",
+                  "inputs": [str(p) for p in paths]}
+        if partial:
+            report["partial"] = {"remaining": sorted(n for n in sources if n not in clips and n not in bad)}
+        return report
+
+    try:
+        with contextlib.ExitStack() as stack:
+            if ray_address is not None:
+                results: Iterable = backends.ray_results(_audit_one, jobs, ray_address, max(workers, 1), name_of,
+                                                         env=_ONE_THREAD)
+            elif workers > 1 and len(jobs) > 1:
+                stack.enter_context(_worker_environment())
+                results = backends.pool_results(_audit_one, jobs, workers, name_of)
             else:
-                clips[name] = metrics
+                results = backends.serial_results(_audit_one, jobs)
+            for name, metrics, reason in results:
+                bar.update(1)
+                if metrics is None:
+                    bad[name] = reason
+                else:
+                    clips[name] = {**metrics, "source": sources.get(name)}
+    except KeyboardInterrupt:
+        bar.close()
+        raise AuditInterrupted(report_of(partial=True)) from None
     bar.close()
-    clips = dict(sorted(clips.items()))
-    return {"clips": clips, "bad": dict(sorted(bad.items())), "summary": summarize(clips),
-            "params": params_dict(params), "shard": None if shard is None else f"{shard[0]}/{shard[1]}"}
+    return report_of(partial=False)

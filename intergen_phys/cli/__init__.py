@@ -27,18 +27,56 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_GATE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_P
 
 SUBCOMMANDS = (convert, data, sample, train, audit, view, demo, evaluate)
 
+THREADS_HELP = ("compute threads (PyTorch, OpenMP, BLAS); default: $OMP_NUM_THREADS when set, else the cores "
+                "this process may use ({cores} here), never more. On a machine shared with other jobs give each "
+                "job its share, e.g. --threads 1")
+
+
+def leaf_parsers(parser: argparse.ArgumentParser):
+    """The parsers that run a command (``data build-cmu``, not ``data``)."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield parser
+    for action in subs:
+        for child in dict.fromkeys(action.choices.values()):
+            yield from leaf_parsers(child)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from intergen_phys.threads import usable_cores
+
     parser = argparse.ArgumentParser(prog="intergen-phys", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for module in SUBCOMMANDS:
         module.register(sub)
+    for leaf in leaf_parsers(parser):
+        leaf.add_argument("--threads", type=int, metavar="N", help=THREADS_HELP.format(cores=usable_cores()))
     return parser
+
+
+def apply_threads(requested: int | None) -> int:
+    """Limit this process to ``--threads`` (or the default, :data:`THREADS_HELP`); a count above the
+    usable cores is lowered to them with a one-line notice."""
+    from intergen_phys.threads import limit_threads, usable_cores
+
+    cores = usable_cores()
+    if requested is None:
+        env = os.environ.get("OMP_NUM_THREADS", "")
+        requested = int(env) if env.isdigit() and int(env) >= 1 else cores
+    elif requested < 1:
+        raise IntergenPhysError(f"--threads must be >= 1, got {requested}")
+    if requested > cores:
+        print(f"notice: --threads {requested} is more than the {cores} core(s) this process may use; "
+              f"using {cores}", file=sys.stderr)
+        requested = cores
+    return limit_threads(requested)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     written.clear()
     try:
+        apply_threads(getattr(args, "threads", None))
         return args.func(args)
     except IntergenPhysError as err:
         print(f"error: {error_line(err)}", file=sys.stderr)

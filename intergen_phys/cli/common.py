@@ -155,6 +155,26 @@ def check_output_file(path: str | Path, suffixes: tuple[str, ...], option: str =
     return path
 
 
+FORCE_HELP = "overwrite outputs that already exist (without it an existing output is refused, nothing written)"
+
+
+def add_force_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
+
+
+def refuse_existing(paths, force: bool, option: str = "--out") -> None:
+    """Refuse to overwrite: the outputs in ``paths`` that exist already, unless ``--force``."""
+    existing = [Path(p) for p in paths if Path(p).exists()]
+    if existing and not force:
+        if len(existing) == 1:
+            raise IntergenPhysError(f"{option}: {existing[0]} already exists; pass --force to overwrite it or "
+                                    f"choose another {option}")
+        more = f" and {len(existing) - 3} more" if len(existing) > 3 else ""
+        shown = ", ".join(p.name for p in existing[:3]) + more
+        raise IntergenPhysError(f"{option}: {shown} already exist; pass --force to overwrite them or choose another "
+                                f"{option}", existing[0].parent)
+
+
 def check_run_folder(args: argparse.Namespace) -> None:
     """A training run's folder and numbers (``train``, ``train-evaluator``), before anything loads:
     the folder writable, ``--lr`` > 0, ``--warmup`` >= 0, ``--stop-after`` >= 1, and no run already

@@ -10,10 +10,12 @@ from intergen_phys.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_OK,
     EXIT_PARTIAL,
+    add_force_option,
     check_output_file,
     error_line,
     normalizer_from_args,
     positive,
+    refuse_existing,
     wrote,
 )
 from intergen_phys.errors import IntergenPhysError
@@ -41,6 +43,7 @@ def register(sub) -> None:
     p.add_argument("--rigid", action="store_true", help="BVH output: rotations only, median bone lengths")
     p.add_argument("--mean", help="sampler input is normalised: official global_mean.npy")
     p.add_argument("--std", help="sampler input is normalised: official global_std.npy")
+    add_force_option(p)
     p.set_defaults(func=convert)
 
     p = sub.add_parser("inspect", help="print a summary of clips (or any convertible input)")
@@ -65,6 +68,9 @@ def convert(args: argparse.Namespace) -> int:
     options = InputOptions(text=args.text, fps=args.fps, smooth_sigma=args.smooth,
                            normalizer=normalizer_from_args(args))
     clip = load_input(args.inputs, args.kind, options)
+    per_person = to != "clip" and clip.num_persons == 2  # BVH and SMPL: one file per person
+    refuse_existing([out.with_name(f"{out.stem}_p{k}{out.suffix}") for k in (1, 2)] if per_person else [out],
+                    args.force)
     for problem in world_problems(clip.joints):
         print(f"warning: {', '.join(args.inputs)}: {problem}", file=sys.stderr)
     if to == "smpl":

@@ -6,7 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from intergen_phys.cli.common import EXIT_OK, EXIT_PARTIAL, check_output_folder, positive
+from intergen_phys.cli.common import (
+    EXIT_OK,
+    EXIT_PARTIAL,
+    add_force_option,
+    check_output_folder,
+    positive,
+    refuse_existing,
+)
 from intergen_phys.errors import IntergenPhysError
 
 
@@ -21,6 +28,7 @@ def register(sub) -> None:
                    help="interaction families, comma-separated, 'all' (default) or 'none': approach_one, "
                         "approach_both, pass, side_by_side, run_side, stand_face")
     q.add_argument("--seed", type=int, default=0)
+    add_force_option(q)
     q.set_defaults(func=build_cmu)
 
 
@@ -28,7 +36,8 @@ def build_cmu(args: argparse.Namespace) -> int:
     from intergen_phys.data.cmu_build import build_cmu as build
     from intergen_phys.data.families import MAKERS
 
-    check_output_folder(args.out)
+    out = check_output_folder(args.out)
+    refuse_existing([out / "motions_processed", out / "annots", out / "split"], args.force)
     positive("partners", args.partners, strict=False)
     if not Path(args.cmu_dir).is_dir():
         raise IntergenPhysError("no such CMU folder", args.cmu_dir)

@@ -8,9 +8,11 @@ from pathlib import Path
 
 from intergen_phys.cli.common import (
     EXIT_OK,
+    add_force_option,
     add_projection_options,
     check_output_folder,
     projection_from_args,
+    refuse_existing,
     schedule_of,
 )
 from intergen_phys.errors import IntergenPhysError
@@ -41,6 +43,7 @@ def register(sub) -> None:
     p.add_argument("--partner-prompt", default=DEFAULT_PARTNER_PROMPT,
                    help=f"the reaction sample's prompt (default {DEFAULT_PARTNER_PROMPT!r})")
     p.add_argument("--no-render", action="store_true", help="skip the animation")
+    add_force_option(p)
     p.set_defaults(func=demo)
 
 
@@ -49,6 +52,8 @@ def demo(args: argparse.Namespace) -> int:
     reaction to a real captured partner, audit them, render the projected one, and say where
     everything is."""
     out = check_output_folder(args.out)
+    refuse_existing([out / name for name in ("plain.npz", "projected.npz", "reaction.npz", "report.json")],
+                    args.force)
     projection = projection_from_args(args)
     held = _held_partner(args.partner, args.partner_person) if args.partner else None  # read before the model
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from intergen_phys.cli.common import (
     EXIT_OK,
+    add_force_option,
     add_projection_options,
     check_output_file,
     check_output_folder,
@@ -17,6 +18,7 @@ from intergen_phys.cli.common import (
     normalizer_from_args,
     positive,
     projection_from_args,
+    refuse_existing,
     slug,
     wrote,
 )
@@ -56,7 +58,23 @@ def register(sub) -> None:
                                                "(default a quarter window)")
     c.add_argument("--timeline", help="long sequences: a text per frame range, lines 'A:B text' or a JSON list of "
                                       "{start, end, text} (instead of a prompt)")
+    add_force_option(p)
     p.set_defaults(func=sample)
+
+#: The longest clip sampled without --force (frames at 30 fps: 2 minutes). Each window of the
+#: shipped model takes seconds; a clip of 1,000,000 frames would run for hours.
+MAX_FRAMES = 3600
+#: Print the estimated sampling time before starting when it exceeds this (s); estimate only jobs
+#: of at least ESTIMATE_FROM_CALLS network calls.
+ESTIMATE_ABOVE_S, ESTIMATE_FROM_CALLS = 30.0, 50
+
+
+def output_paths(out: Path, texts: list[str]) -> list[Path]:
+    """Where ``sample`` writes clip i of ``texts``: ``out`` itself for an ``.npz``, else
+    ``out/iii_slug.npz``."""
+    if out.suffix:
+        return [out]
+    return [out / f"{i:03d}_{slug(text)}.npz" for i, text in enumerate(texts)]
 
 
 def controls_from_args(args: argparse.Namespace):
@@ -75,6 +93,9 @@ def controls_from_args(args: argparse.Namespace):
         given = load_clip_arg(args.given)
         for warning in check_world(given.joints, args.given):  # wrong units or axes: an error
             print(f"warning: {args.given}: {warning}", file=sys.stderr)
+        if abs(given.fps - 30.0) > 1e-6:
+            print(f"notice: {args.given} is at {given.fps:g} fps: the held person is resampled to 30 fps "
+                  f"({given.num_frames} -> {round(given.num_frames * 30.0 / given.fps)} frames)", file=sys.stderr)
         held = HeldPerson.from_clip(given, args.given_person - 1)
     keyframes = None
     if bool(args.keyframes) != bool(args.at):
@@ -106,7 +127,13 @@ def sample(args: argparse.Namespace) -> int:
         check_output_folder(out)
     if single_file and len(prompts) > 1:
         raise IntergenPhysError(f"{len(prompts)} prompts need a folder for --out, not a .npz file", out)
+    texts = [" | ".join(dict.fromkeys(t for _, _, t in timeline))] if timeline else prompts
+    paths = output_paths(out, texts)
+    refuse_existing(paths, args.force)
     check_sampling_arguments(args)
+    if args.frames is not None and args.frames > MAX_FRAMES and not args.force:
+        raise IntergenPhysError(f"--frames {args.frames} is more than {MAX_FRAMES} ({MAX_FRAMES // 30 // 60} min at "
+                                f"30 fps), which takes long: pass --force to sample it anyway")
     controls = controls_from_args(args)
     projection = projection_from_args(args)
     dtype = torch.bfloat16 if args.bf16 else torch.float32
@@ -118,6 +145,13 @@ def sample(args: argparse.Namespace) -> int:
     if frames is None:
         frames = len(controls.held.joints) if controls.held is not None else (
             timeline[-1][1] if timeline else sampler.window)
+    # Timing one network call is only worth it where the loops make many (a 50-step clip and up).
+    many = len(texts) * args.steps >= ESTIMATE_FROM_CALLS or frames > sampler.window
+    estimate = sampler.estimate_seconds(len(texts), frames, args.steps, args.batch_size, args.window,
+                                        args.overlap) if many else 0.0
+    if estimate > ESTIMATE_ABOVE_S:
+        print(f"estimated sampling time: about {estimate / 60:.1f} min ({len(texts)} clip(s) of {frames} frames, "
+              f"{args.steps} steps; Ctrl-C keeps the clips already written)", file=sys.stderr)
     if timeline:
         clips = [sampler.sample_long(timeline, frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
                                      projection=projection, controls=controls, window=args.window,
@@ -127,15 +161,17 @@ def sample(args: argparse.Namespace) -> int:
                                      guidance=args.guidance, projection=projection, controls=controls,
                                      window=args.window, overlap=args.overlap, progress=True)
                  for i, text in enumerate(prompts)]
-    else:
-        clips = sampler.sample(prompts, frames=frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
-                               batch_size=args.batch_size, progress=True, projection=projection, controls=controls,
-                               overlap=args.overlap)
-    for i, clip in enumerate(clips):
-        path = out if single_file else out / f"{i:03d}_{slug(clip.text)}.npz"
+    else:  # each clip written as it finishes: Ctrl-C keeps the finished ones
+        clips = sampler.iter_sample(prompts, frames=frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
+                                    batch_size=args.batch_size, progress=True, projection=projection,
+                                    controls=controls, overlap=args.overlap)
+    count = 0
+    for path, clip in zip(paths, clips):
         projected = "projected " + clip.meta["projection"]["schedule"] if "projection" in clip.meta else "plain"
-        wrote(clip.save(path), f"{clip.num_frames} frames, {projected}, {clip.meta['seconds']:.1f} s: {clip.text!r}")
-    print(f"sampled {len(clips)} clip(s) into {out}")
+        text = clip.text if len(clip.text) <= 80 else clip.text[:77] + "..."
+        wrote(clip.save(path), f"{clip.num_frames} frames, {projected}, {clip.meta['seconds']:.1f} s: {text!r}")
+        count += 1
+    print(f"sampled {count} clip(s) into {out}")
     return EXIT_OK
 
 
@@ -149,7 +185,9 @@ def check_sampling_arguments(args: argparse.Namespace) -> None:
     respaced_timesteps(sample_steps=args.steps)
     positive("batch-size", getattr(args, "batch_size", None), minimum=1)
     positive("seed", args.seed, strict=False)
-    if not np.isfinite(args.guidance):
-        raise IntergenPhysError(f"--guidance must be a number, got {args.guidance}")
+    if not np.isfinite(args.guidance) or args.guidance < 0:
+        # s = 0 is the unconditional model, 1 the conditional one; below 0 pushes away from the text
+        raise IntergenPhysError(f"--guidance must be a number >= 0 (1 = no guidance, 3.5 the default), "
+                                f"got {args.guidance}")
     for name in ("window", "overlap"):
         positive(name, getattr(args, name, None), minimum=1)

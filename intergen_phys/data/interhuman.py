@@ -71,6 +71,10 @@ class InterHumanDataset:
         seed: int = 0,
     ) -> None:
         self.root = Path(root)
+        if not self.root.exists():
+            raise DatasetError("no such folder", self.root)
+        if not self.root.is_dir():
+            raise DatasetError("is a file, not an InterHuman folder", self.root)
         if not (self.root / "motions_processed" / "person1").is_dir():
             raise DatasetError("not an InterHuman folder: no motions_processed/person1/", self.root)
         self.max_length, self.min_length = max_length, min_length

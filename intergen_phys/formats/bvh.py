@@ -178,15 +178,22 @@ def _parse_motion(body: str, channel_count: int, path: Path) -> tuple[np.ndarray
     if frame_time <= 0 or not np.isfinite(frame_time):
         raise FormatError(f"frame time must be positive, got {frame_time}", path)
     rows = lines[2:]
+    if num_frames < 1:
+        raise FormatError(f"header says {num_frames} frames: a motion needs at least one", path)
     if len(rows) < num_frames:
         raise FormatError(f"truncated: header says {num_frames} frames, file has {len(rows)}", path)
+    if len(rows) > num_frames:  # a wrong header or two files run together: which frames are meant is unknown
+        raise FormatError(f"header says {num_frames} frames, but the file has {len(rows)} motion rows", path)
+    for number, row in enumerate(rows, start=1):  # a cut or short row, named (before numpy sees ragged rows)
+        width = len(row.split())
+        if width != channel_count:
+            cut = " (cut off: the file ends inside it)" if number == len(rows) and width < channel_count else ""
+            raise FormatError(f"motion row {number} of {len(rows)} has {width} values, the hierarchy's channels "
+                              f"need {channel_count}{cut}", path)
     try:
-        motion = np.array([[float(v) for v in row.split()] for row in rows[:num_frames]], dtype=np.float64)
+        motion = np.array([[float(v) for v in row.split()] for row in rows], dtype=np.float64)
     except ValueError as err:
         raise FormatError(f"non-numeric motion data ({err})", path) from None
-    if motion.ndim != 2 or motion.shape[1] != channel_count:
-        widths = sorted({len(r.split()) for r in rows[:num_frames]})
-        raise FormatError(f"motion rows must have {channel_count} values, found widths {widths}", path)
     if not np.isfinite(motion).all():
         raise FormatError("motion data contains NaN or Inf", path)
     return motion, frame_time

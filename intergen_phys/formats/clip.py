@@ -31,7 +31,7 @@ from intergen_phys.motion.skeleton import FOOT_JOINTS, FPS, HEAD, bone_lengths, 
 from intergen_phys.motion.world_check import world_problems
 
 
-@dataclass
+@dataclass(repr=False)
 class Clip:
     """A validated clip. Construction checks every field and raises :class:`ClipError`."""
 
@@ -65,6 +65,15 @@ class Clip:
             raise ClipError(f"text must be a string, got {type(self.text).__name__}", src)
         if not isinstance(self.meta, dict):
             raise ClipError("meta must be a JSON object", src)
+
+    def __repr__(self) -> str:
+        """Shapes, rate and text, not whole arrays (a clip holds thousands of numbers)."""
+        text = self.text if self.text is None or len(self.text) <= 60 else self.text[:57] + "..."
+        features = "" if self.features is None else f", features {self.features.shape}"
+        meta = f", meta keys {sorted(self.meta)}" if self.meta else ""
+        source = f", source {self.source!r}" if self.source else ""
+        return (f"Clip({self.num_persons} person(s) x {self.num_frames} frames at {self.fps:g} fps "
+                f"({self.duration_s:.1f} s), joints {self.joints.shape}{features}, text {text!r}{meta}{source})")
 
     @property
     def num_persons(self) -> int:
@@ -101,11 +110,13 @@ def save_clip(clip: Clip, path: str | Path) -> Path:
 
 def load_clip(path: str | Path) -> Clip:
     """Read and validate a clip file; every problem is one :class:`ClipError` naming it."""
+    from intergen_phys.fileio import load_numpy
+
     path = Path(path)
     if not path.is_file():
         raise ClipError("no such clip file", path)
+    data = load_numpy(path, "a clip (.npz archive with joints and fps)", ClipError)
     try:
-        data = np.load(path, allow_pickle=False)
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ClipError("not a clip: expected an .npz archive, got a .npy array", path)
         with data:

@@ -132,13 +132,12 @@ def sampler_to_clip(
     Gaussian filter over time (frames) that the official ``infer.py`` applies to joints
     (it uses sigma 1); the default keeps the raw output.
     """
+    from intergen_phys.fileio import load_numpy
+
     path = Path(path)
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise FormatError("no such sampler output file", path) from None
-    except (ValueError, OSError, EOFError) as err:
-        raise FormatError(f"corrupt or unreadable .npy ({err})", path) from None
+    if not path.exists():
+        raise FormatError("no such sampler output file", path)
+    arr = load_numpy(path, "sampler output (.npy array)", FormatError)
     if not isinstance(arr, np.ndarray):
         raise FormatError("expected a .npy array", path)
     arr = np.asarray(arr, dtype=np.float32)
@@ -221,8 +220,11 @@ class InputOptions:
     smooth_sigma: float = 0.0
 
 
-def load_input(paths: list[str | Path], kind: str | None = None, options: InputOptions = InputOptions()) -> Clip:
+def load_input(paths: str | Path | list[str | Path], kind: str | None = None,
+               options: InputOptions = InputOptions()) -> Clip:
     """Load inputs of any supported kind as a clip (``kind`` detected when ``None``)."""
+    if isinstance(paths, (str, Path)):  # one path, not a sequence of characters
+        paths = [paths]
     paths = [Path(p) for p in paths]
     kind = kind or detect_kind(paths)
     if kind == "bvh":

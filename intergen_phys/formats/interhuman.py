@@ -19,13 +19,12 @@ FULL_LAYOUT_MIN_COLUMNS = 312
 
 def load_raw_motion(path: str | Path) -> np.ndarray:
     """Raw motion ``(T, 192)`` float32 (Z-up) from an InterHuman processed ``.npy``."""
+    from intergen_phys.fileio import load_numpy
+
     path = Path(path)
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise FormatError("no such InterHuman motion file", path) from None
-    except (ValueError, OSError, EOFError) as err:
-        raise FormatError(f"corrupt or unreadable .npy ({err})", path) from None
+    if not path.exists():
+        raise FormatError("no such InterHuman motion file", path)
+    arr = load_numpy(path, "an InterHuman motion (.npy array)", FormatError)
     if not isinstance(arr, np.ndarray) or arr.ndim != 2:
         raise FormatError(f"InterHuman motion must be a 2-D array, got shape {getattr(arr, 'shape', None)}", path)
     if arr.shape[1] == RAW_DIM:

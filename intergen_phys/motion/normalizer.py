@@ -22,12 +22,11 @@ MIN_STD = 1e-4
 
 
 def _load_vector(path: Path, what: str) -> np.ndarray:
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise DatasetError(f"{what} file not found", path) from None
-    except (ValueError, OSError) as err:
-        raise DatasetError(f"cannot read {what}: {err}", path) from None
+    from intergen_phys.fileio import load_numpy
+
+    if not Path(path).exists():
+        raise DatasetError(f"{what} file not found", path)
+    arr = load_numpy(path, f"{what} (.npy array of {FEATURE_DIM} values)", DatasetError)
     if isinstance(arr, np.lib.npyio.NpzFile):
         raise DatasetError(f"{what} must be a .npy array, got an .npz archive", path)
     arr = np.asarray(arr, dtype=np.float32).reshape(-1)

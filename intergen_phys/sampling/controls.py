@@ -28,8 +28,11 @@ Where each control acts in the sampling loop (:mod:`.loop`):
 
 Frames of every control are output frames (0-based). Positions are metres in the output's
 world frame: the given clip's frame with a held person, the keyframe clip's frame with
-keyframes, otherwise the model's frame (person 1 at the origin facing +Z at frame 0, +X its
-left, floor y = 0). Persons are 0 and 1 here and 1 and 2 on the command line and in files.
+keyframes, otherwise the model's frame (floor y = 0, Y up): the canonical frame of its training
+data, where person 1 starts at the origin facing +Z, but a sample's persons start wherever the
+model puts them (the shipped model: person 1's pelvis 1 to 1.5 m from the origin, facing within
+about 30 degrees of +Z); read a sample's start from ``clip.joints[:, 0, 0]`` before writing
+targets in its frame. Persons are 0 and 1 here and 1 and 2 on the command line and in files.
 """
 
 from __future__ import annotations
@@ -53,6 +56,11 @@ from intergen_phys.motion.representation import features_to_joints, joints_to_fe
 from intergen_phys.motion.resample import resample_frames
 from intergen_phys.motion.skeleton import FPS, PELVIS, check_joints
 from intergen_phys.sampling.joint_edit import JointSpaceEdit
+
+#: How far a pelvis target may lie from the origin (m): a start within TARGET_REACH_M of it, then
+#: at most TARGET_SPEED_MPS (a sprint) for the frames before the target. Beyond that no motion gets
+#: there, and the edit would drag a person across the floor (or to kilometres away).
+TARGET_REACH_M, TARGET_SPEED_MPS = 10.0, 6.0
 
 
 @dataclass(frozen=True)
@@ -154,6 +162,11 @@ class Controls:
             values = [target.x, target.z] + ([] if target.yaw is None else [target.yaw])
             if not np.isfinite(values).all():
                 raise ParameterError("targets", f"frame {target.frame}: NaN or infinite values")
+            reach = TARGET_REACH_M + TARGET_SPEED_MPS * target.frame / FPS
+            if max(abs(target.x), abs(target.z)) > reach:
+                raise ParameterError("targets", f"frame {target.frame}: ({target.x:g}, {target.z:g}) m is out of "
+                                     f"reach; at frame {target.frame} a pelvis can be at most {reach:.1f} m from "
+                                     f"the origin along x or z ({TARGET_REACH_M:g} m + {TARGET_SPEED_MPS:g} m/s)")
             if self.held is not None and target.person == self.held.slot:
                 raise ParameterError("targets", f"person {target.person + 1} is held: its pelvis cannot be moved")
         if len({(t.frame, t.person) for t in self.targets}) != len(self.targets):
@@ -162,6 +175,9 @@ class Controls:
             a = self.approach
             if not (np.isfinite(a.distance) and 0.0 < a.distance <= 10.0):
                 raise ParameterError("approach", f"distance must be in (0, 10] m, got {a.distance}")
+            if a.start >= a.end:
+                raise ParameterError("approach", f"frames {a.start}:{a.end} are reversed or empty: the range is "
+                                     "START:END with START before END")
             if not 0 <= a.start < a.end <= frames:
                 raise ParameterError("approach", f"frames {a.start}:{a.end} do not fit a clip of {frames} frames")
         if self.keyframes is not None:
@@ -239,9 +255,18 @@ def parse_frames(text: str) -> tuple[int, ...]:
 _TARGET_KEYS = ("frame", "person", "x", "z")
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def read_targets(path: str | Path) -> tuple[PelvisTarget, ...]:
-    """Pelvis targets from a JSON list of objects or a CSV with a header, keys
-    ``frame, person, x, z`` and optionally ``yaw`` (person 1 or 2; metres; radians)."""
+    """Pelvis targets from a JSON list of objects or a CSV, keys ``frame, person, x, z`` and
+    optionally ``yaw`` (person 1 or 2; metres; radians). A CSV whose first row is numbers has no
+    header: its columns are taken in that order."""
     path = Path(path)
     text = read_option_text(path, "targets")
     try:
@@ -250,7 +275,10 @@ def read_targets(path: str | Path) -> tuple[PelvisTarget, ...]:
             if not isinstance(rows, list):
                 raise ValueError("expected a JSON list of objects")
         else:
-            rows = list(csv.DictReader(text.splitlines()))
+            lines = [ln for ln in text.splitlines() if ln.strip()]
+            first = next(csv.reader(lines[:1]), [])
+            headerless = bool(first) and all(_is_number(cell) for cell in first)
+            rows = list(csv.DictReader(lines, fieldnames=[*_TARGET_KEYS, "yaw"] if headerless else None))
         targets = []
         for i, row in enumerate(rows):
             missing = [k for k in _TARGET_KEYS if k not in row or row[k] in ("", None)]

@@ -12,7 +12,7 @@ the same call; another batch split changes only float rounding, ~1e-7 m).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -155,12 +155,34 @@ class Sampler:
         joints, world = plan.finish(feats)
         return joints, world, plan, hook, (time.perf_counter() - began) / len(prompts)
 
+    def estimate_seconds(self, clips: int, frames: int, steps: int = 50, batch_size: int = 8,
+                         window: int | None = None, overlap: int | None = None) -> float:
+        """About how long sampling ``clips`` clips of ``frames`` frames takes here (s): one guided
+        network call timed on this machine, times the calls the DDIM loops make (projection and
+        controls not counted)."""
+        window = min(window or self.window, self.window)
+        if frames > window:
+            overlap = window // 4 if overlap is None else overlap
+            windows = 1 + -(-(frames - window) // max(window - overlap, 1))
+            calls, length, batch = clips * windows * steps, window, 1
+        else:
+            batch = min(batch_size, clips)
+            calls, length = -(-clips // batch) * steps, frames
+        x = torch.zeros(2 * batch, length, 2 * FEATURE_DIM, device=self.device)
+        t = torch.zeros(2 * batch, dtype=torch.long, device=self.device)
+        cond = torch.zeros(2 * batch, self.loaded.config.text_dim, device=self.device)
+        with torch.inference_mode():
+            self.net(x, t, cond)  # warm-up: the first call allocates
+            began = time.perf_counter()
+            self.net(x, t, cond)
+        return calls * (time.perf_counter() - began)
+
     def _meta(self, seed: int, steps: int, guidance: float, seconds: float) -> dict:
         return {"source": "intergen-phys sample", "seed": seed, "steps": steps, "guidance": guidance,
                 "model": self.loaded.info or {}, "text_encoder": self.text.name,
                 "dtype": str(self.dtype).replace("torch.", ""), "seconds": round(seconds, 3)}
 
-    def sample(self, prompts: Sequence[str], frames: int = 210, seed: int = 0, steps: int = 50,
+    def sample(self, prompts: Sequence[str], frames: int | None = None, seed: int = 0, steps: int = 50,
                guidance: float = 3.5, batch_size: int = 8, progress: bool = False,
                projection: Projection | None = None, controls: Controls | None = None,
                overlap: int | None = None) -> list[Clip]:
@@ -170,22 +192,42 @@ class Sampler:
         ``projection`` projects the predicted clean motion toward physical plausibility at its
         scheduled steps (:mod:`intergen_phys.sampling.projection`); its per-step diagnostics
         go to the clip's ``meta["projection"]``. ``controls`` hold a partner, place the pelvises
-        or set keyframes; how well each was met goes to ``meta["controls"]``. ``frames`` beyond
-        :attr:`window` are sampled as overlapping windows (:meth:`sample_long`, ``overlap``
-        frames, default a quarter window).
+        or set keyframes; how well each was met goes to ``meta["controls"]``. ``frames`` (default:
+        the model's window, as the CLI's ``--frames``) beyond :attr:`window` are sampled as
+        overlapping windows (:meth:`sample_long`, ``overlap`` frames, default a quarter window).
+        :meth:`iter_sample` yields the same clips one by one as they finish.
         """
+        return list(self.iter_sample(prompts, frames, seed, steps, guidance, batch_size, progress, projection,
+                                     controls, overlap))
+
+    def iter_sample(self, prompts: Sequence[str], frames: int | None = None, seed: int = 0, steps: int = 50,
+                    guidance: float = 3.5, batch_size: int = 8, progress: bool = False,
+                    projection: Projection | None = None, controls: Controls | None = None,
+                    overlap: int | None = None) -> Iterator[Clip]:
+        """The clips of :meth:`sample`, each yielded as soon as its batch (or long clip) is done, so
+        a caller can write it before the next starts (an interrupted batch keeps what finished).
+        Every argument is checked here, before the first clip is sampled."""
         prompts = check_prompts(prompts)
         controls = controls or Controls()
+        frames = self.window if frames is None else frames
         check_length(frames, steps)
+        if not np.isfinite(guidance) or guidance < 0:
+            raise ParameterError("guidance", f"must be a number >= 0 (1 = no guidance), got {guidance}")
         if batch_size < 1:
             raise ParameterError("batch_size", f"must be >= 1, got {batch_size}")
         if projection is not None:
             projection.step_indices(steps)  # a bad schedule fails before any work
         controls.check(frames)
+        return self._iter_checked(prompts, frames, seed, steps, guidance, batch_size, progress, projection, controls,
+                                  overlap)
+
+    def _iter_checked(self, prompts, frames, seed, steps, guidance, batch_size, progress, projection, controls,
+                      overlap) -> Iterator[Clip]:
         if frames > self.window:
-            return [self.sample_long([(0, frames, p)], frames, seed + i, steps, guidance, projection, controls,
-                                     overlap=overlap, progress=progress) for i, p in enumerate(prompts)]
-        clips: list[Clip] = []
+            for i, p in enumerate(prompts):
+                yield self.sample_long([(0, frames, p)], frames, seed + i, steps, guidance, projection, controls,
+                                       overlap=overlap, progress=progress)
+            return
         starts = range(0, len(prompts), batch_size)
         for start in tqdm(starts, desc="sample", disable=not progress or len(starts) < 2):
             chunk = prompts[start:start + batch_size]
@@ -198,8 +240,7 @@ class Sampler:
                                           "steps": hook.diagnostics.get(i, [])}
                 if not controls.empty:
                     meta["controls"] = plan.report(joints[i])
-                clips.append(Clip(joints=joints[i], fps=FPS, text=text, features=world[i], meta=meta))
-        return clips
+                yield Clip(joints=joints[i], fps=FPS, text=text, features=world[i], meta=meta)
 
     def sample_long(self, timeline: Sequence[tuple[int, int, str]], frames: int, seed: int = 0, steps: int = 50,
                     guidance: float = 3.5, projection: Projection | None = None, controls: Controls | None = None,
@@ -266,10 +307,17 @@ def check_timeline(timeline: Sequence[tuple[int, int, str]], frames: int) -> lis
     check_prompts([t for _, _, t in entries])
     covered = 0
     for start, end, _ in entries:
-        if start > covered or end <= start:
+        if end <= start:
+            raise ParameterError("timeline", f"{start}:{end} is reversed or empty (START:END, START before END)")
+        if start > covered:
             raise ParameterError("timeline", f"entries must cover 0..{frames} without gaps; {start}:{end} "
                                  f"follows {covered}")
-        covered = max(covered, end)
+        if start < covered:
+            raise ParameterError("timeline", f"{start}:{end} overlaps the entry before it (which ends at {covered}): "
+                                 "which prompt holds there is ambiguous")
+        if end > frames:
+            raise ParameterError("timeline", f"{start}:{end} reaches past the clip's {frames} frames")
+        covered = end
     if covered < frames:
         raise ParameterError("timeline", f"covers frames 0..{covered}, the clip has {frames}")
     return entries
