@@ -43,6 +43,14 @@ def main() -> None:
         print(f"  {artifact} ({ARTIFACTS[artifact]}): {len(names)} of {baseline['clips']}: {', '.join(names) or '-'}")
     atomic_write_text(args.out, json.dumps(baseline, indent=1, sort_keys=True) + "\n")
     print(f"\nwrote {args.out}")
+    from intergen_phys.audit.gate import aa_pass_rate
+
+    clips, flags = sorted(baseline["per_clip"]), baseline["real_clips_flagged"]
+    print("\nA/A test of the gate (200 random halves of these clips, each gated against the other):")
+    for alpha in (0.05, 0.01, 0.5):
+        rate, failed_by = aa_pass_rate(flags, clips, splits=200, alpha=alpha, seed=0)
+        print(f"  alpha {alpha}: {rate:.1%} of splits pass; failures by artifact: "
+              + ", ".join(f"{a} {n}" for a, n in failed_by.items() if n) or "none")
     shifted_handshake(Path(args.cmu))
 
 

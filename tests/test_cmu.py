@@ -5,8 +5,9 @@ import pytest
 
 from intergen_phys.data.cmu_build import read_index
 from intergen_phys.formats.bvh import read_bvh
-from intergen_phys.formats.cmu import detect_profile, leading_rest_frames
+from intergen_phys.formats.cmu import leading_rest_frames
 from intergen_phys.formats.convert import bvh_to_clip, clip_to_bvh
+from intergen_phys.formats.rigs import detect_rig
 
 
 def test_handshake_pair(cmu_dir):
@@ -48,9 +49,9 @@ def test_every_single_trial_has_both_feet_on_the_floor(cmu_dir):
 
 
 def test_three_skeleton_profiles_and_rest_frames(cmu_dir):
-    assert detect_profile(read_bvh(cmu_dir / "pairs" / "18_01.bvh")).name == "cmu31"
-    assert detect_profile(read_bvh(cmu_dir / "single" / "16_01.bvh")).name == "asf31"
-    assert detect_profile(read_bvh(cmu_dir / "single" / "02_01.bvh")).name == "daz"
+    assert detect_rig(read_bvh(cmu_dir / "pairs" / "18_01.bvh")).name == "cmu31"
+    assert detect_rig(read_bvh(cmu_dir / "single" / "16_01.bvh")).name == "asf31"
+    assert detect_rig(read_bvh(cmu_dir / "single" / "02_01.bvh")).name == "daz"
     assert leading_rest_frames(read_bvh(cmu_dir / "single" / "02_01.bvh")) == 1
     assert leading_rest_frames(read_bvh(cmu_dir / "single" / "16_01.bvh")) == 0
     assert leading_rest_frames(read_bvh(cmu_dir / "single" / "09_10.bvh")) == 5

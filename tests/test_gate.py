@@ -200,3 +200,18 @@ def test_the_gate_uses_fishers_one_sided_test_on_both_counts_and_a_strict_alpha(
     # Significant means p strictly below alpha: at p == alpha the rise passes.
     assert not compare(rates(20, 8), rates(30, 2), alpha=change.p_value)[0].failed
     assert compare(rates(20, 8), rates(30, 2), alpha=change.p_value * 1.0001)[0].failed
+
+
+def test_the_gates_false_alarms_on_real_capture_an_a_a_test():
+    """Two disjoint random halves of the real capture gated against each other (200 splits): the
+    default alpha passes at least 95 % of them; a gate at alpha 0.5 (one that cries wolf) does not."""
+    from intergen_phys.audit.gate import aa_pass_rate
+    from intergen_phys.physics.metrics import shipped_baseline
+
+    baseline = shipped_baseline()
+    clips, flags = sorted(baseline["per_clip"]), baseline["real_clips_flagged"]
+    rate, failed_by = aa_pass_rate(flags, clips, splits=200, seed=0)
+    assert rate >= 0.95, (rate, failed_by)
+    loose, _ = aa_pass_rate(flags, clips, splits=200, alpha=0.5, seed=0)
+    assert loose < 0.95
+    assert aa_pass_rate(flags, clips, splits=50, seed=1) == aa_pass_rate(flags, clips, splits=50, seed=1)

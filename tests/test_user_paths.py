@@ -133,7 +133,8 @@ def test_ctrl_c_during_a_pooled_audit_writes_a_partial_report_and_resume_finishe
         proc.wait(timeout=30)
         took = time.time() - stopped_at
     stderr = err_path.read_text()
-    assert proc.returncode == 130 and took < 4.0, (took, stderr[-2000:])  # workers stop at once, quietly
+    # workers stop at once, quietly: measured 0.3 s; 4 s leaves room for a loaded CI machine
+    assert proc.returncode == 130 and took < 4.0, (took, stderr[-2000:])
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr[-2000:]
     partial = json.loads((out / "report.json").read_text())
     done, left = set(partial["clips"]), set(partial["partial"]["remaining"])
@@ -151,8 +152,13 @@ def test_the_pool_streams_results_as_they_finish():
     from intergen_phys.audit import backends
 
     began = time.perf_counter()
-    first = next(backends.pool_results(_sleep_job, [("slow", 6.0), ("fast", 0.0)], 2, lambda job: job[0]))
-    assert first[0] == "fast" and time.perf_counter() - began < 5.5
+    results = backends.pool_results(_sleep_job, [("slow", 60.0), ("fast", 0.0)], 2, lambda job: job[0])
+    first = next(results)
+    # the fast job's result comes first, long before the slow one ends (spawning the workers and
+    # importing this module in them takes seconds, not a minute); closing the stream ends the workers
+    assert first[0] == "fast" and time.perf_counter() - began < 45
+    results.close()
+    assert time.perf_counter() - began < 50
 
 
 def _sleep_job(job):

@@ -17,6 +17,7 @@ baseline (:func:`real_capture_rates`).
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,3 +148,36 @@ def gate(report: dict, baseline: dict | str | Path | Rates, tolerance: float = D
     rates = baseline if isinstance(baseline, Rates) else baseline_rates(baseline)
     changes = compare(report_rates(report), rates, alpha, tolerance)
     return [c.describe() for c in changes if c.failed]
+
+
+def aa_pass_rate(flags: dict[str, list[str]], clips: Sequence[str], splits: int = 200,
+                 alpha: float = DEFAULT_GATE_ALPHA, tolerance: float = DEFAULT_GATE_TOLERANCE,
+                 seed: int = 0) -> tuple[float, dict[str, int]]:
+    """The gate's false alarms measured by an A/A test: ``splits`` random splits of ``clips`` into
+    two disjoint halves of one population (real capture), each half gated against the other
+    (:func:`compare`, both directions). Returns the fraction of splits with no failure and, per
+    artifact, how many splits it failed. ``flags``: artifact -> the clips it flags.
+
+    Both halves come from one population, so every failure is a false alarm: at ``alpha`` a
+    one-sided test on each of the artifacts should pass most splits (Fisher's exact test is
+    conservative).
+    """
+    import numpy as np
+
+    names = list(clips)
+    if len(names) < 4:
+        raise ParameterError("clips", f"an A/A test needs at least 4 clips, got {len(names)}")
+    rng = np.random.default_rng(seed)
+    failed_by: dict[str, int] = {a: 0 for a in flags}
+    passed = 0
+    for _ in range(splits):
+        order = rng.permutation(len(names))
+        halves = [{names[i] for i in order[: len(names) // 2]}, {names[i] for i in order[len(names) // 2:]}]
+        rates = [Rates(len(h), {a: sum(c in h for c in v) for a, v in flags.items()},
+                       {a: sorted(c for c in v if c in h) for a, v in flags.items()}) for h in halves]
+        failures = {c.artifact for first, second in ((0, 1), (1, 0))
+                    for c in compare(rates[first], rates[second], alpha, tolerance) if c.failed}
+        for artifact in failures:
+            failed_by[artifact] += 1
+        passed += not failures
+    return passed / splits, failed_by

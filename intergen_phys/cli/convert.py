@@ -39,6 +39,10 @@ def register(sub) -> None:
     p.add_argument("--from", dest="kind", choices=KINDS, help="input kind")
     p.add_argument("--text", help="description stored in the clip")
     p.add_argument("--fps", type=float, default=30.0, help="output frame rate for BVH input (default 30)")
+    p.add_argument("--rig", help="BVH input: a JSON joint map (SMPL joint -> the file's joint; formats/rigs.py); "
+                                 "default: recognised from the joint names (CMU, Daz, Bandai Namco, SMPL-22)")
+    p.add_argument("--units", help="BVH input: m, cm, mm, inch, asf or metres per file unit (default: the rig's, "
+                                   "else recognised from the legs' length)")
     p.add_argument("--smooth", type=float, default=0.0, help="sampler input: Gaussian sigma in frames (official: 1)")
     p.add_argument("--rigid", action="store_true", help="BVH output: rotations only, median bone lengths")
     p.add_argument("--mean", help="sampler input is normalised: official global_mean.npy")
@@ -66,7 +70,7 @@ def convert(args: argparse.Namespace) -> int:
     positive("fps", args.fps)
     positive("smooth", args.smooth, strict=False)
     options = InputOptions(text=args.text, fps=args.fps, smooth_sigma=args.smooth,
-                           normalizer=normalizer_from_args(args))
+                           normalizer=normalizer_from_args(args), rig=args.rig, units=args.units)
     clip = load_input(args.inputs, args.kind, options)
     per_person = to != "clip" and clip.num_persons == 2  # BVH and SMPL: one file per person
     refuse_existing([out.with_name(f"{out.stem}_p{k}{out.suffix}") for k in (1, 2)] if per_person else [out],

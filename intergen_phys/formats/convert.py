@@ -1,7 +1,8 @@
 """Converters between the clip and other formats, and the kind detection ``convert`` uses.
 
 Into clips: BVH (one file: a one-person clip; two files with one timeline: a two-person
-clip; CMU 31-joint or this project's SMPL-22 skeleton), InterHuman processed pairs, and
+clip; any rig with a joint map, :mod:`intergen_phys.formats.rigs`, or this project's SMPL-22
+skeleton), InterHuman processed pairs, and
 the official sampler's output arrays. Out of clips: SMPL-22 BVH (one file per person).
 """
 
@@ -16,14 +17,9 @@ from scipy.ndimage import gaussian_filter1d
 from intergen_phys.errors import FormatError, ParameterError
 from intergen_phys.formats.bvh import read_bvh
 from intergen_phys.formats.clip import Clip, load_clip
-from intergen_phys.formats.cmu import (
-    cmu_to_smpl22,
-    detect_profile,
-    leading_rest_frames,
-    level_floor,
-    tpose_blend_frames,
-)
+from intergen_phys.formats.cmu import leading_rest_frames, level_floor, tpose_blend_frames
 from intergen_phys.formats.interhuman import load_annotation, load_raw_motion, pair_paths
+from intergen_phys.formats.rigs import BUILT_IN, Rig, detect_rig, parse_units, read_rig, rig_to_smpl22
 from intergen_phys.formats.smpl_bvh import is_smpl_skeleton, smpl_bvh_to_joints, write_smpl_bvh
 from intergen_phys.motion.layout import FEATURE_DIM
 from intergen_phys.motion.normalizer import Normalizer
@@ -40,27 +36,42 @@ from intergen_phys.motion.world_check import (
 KINDS = ("bvh", "interhuman", "sampler", "clip")
 
 
-def bvh_to_clip(paths: list[str | Path], fps: float = FPS, text: str | None = None) -> Clip:
+def bvh_to_clip(paths: list[str | Path], fps: float = FPS, text: str | None = None,
+                rig: Rig | str | Path | None = None, units: str | float | None = None) -> Clip:
     """One or two BVH files sharing one timeline -> a clip at ``fps``.
 
-    CMU files: the added T-pose first frame (and leading dropouts), then the frames that blend
-    from it into the capture (1/15 s), are dropped, positions are mapped to SMPL-22
-    (:mod:`intergen_phys.formats.cmu`), resampled with an anti-aliasing filter, the tilt of the
-    capture floor (fitted to the planted toes, :func:`~intergen_phys.formats.cmu.level_floor`)
-    is rotated out, and one vertical shift puts the lowest joint of both persons over the whole clip at y = 0 (the
-    InterHuman floor rule, shared so the persons stay in one world frame). SMPL-22 BVH
-    files (this project's export) are read as they are.
+    Any rig: the joints are mapped to SMPL-22 by ``rig`` (a :class:`~intergen_phys.formats.rigs.Rig`
+    or a JSON map file), else by the built-in rig recognised from the joint names
+    (:mod:`intergen_phys.formats.rigs`: CMU's, Daz's, Bandai Namco's); this project's SMPL-22
+    export is read as it is. ``units`` (``m``, ``cm``, ``mm``, ``inch``, ``asf`` or metres per
+    unit) overrides the rig's units; a rig without units has them recognised from its legs. CMU
+    files: the added T-pose first frame (and leading dropouts), then the frames that blend from it
+    into the capture (1/15 s), are dropped. Then every rig: resampled with an anti-aliasing filter,
+    the tilt of the capture floor (fitted to the planted toes,
+    :func:`~intergen_phys.formats.cmu.level_floor`) rotated out, and one vertical shift puts the
+    lowest joint of both persons over the whole clip at y = 0 (the InterHuman floor rule, shared so
+    the persons stay in one world frame): the feet's joints, standing, are on the floor.
     """
     if len(paths) not in (1, 2):
         raise FormatError(f"give one BVH (one person) or two (a pair), got {len(paths)}")
     files = [read_bvh(p) for p in paths]
-    profiles = [detect_profile(b) for b in files]
-    cmu = [p is not None for p in profiles]
-    smpl = [is_smpl_skeleton(b) for b in files]
-    for b, is_cmu, is_smpl in zip(files, cmu, smpl):
-        if not (is_cmu or is_smpl):
-            raise FormatError("unknown BVH skeleton: neither CMU 31-joint nor SMPL-22 joint names", b.source)
-    if len(set(cmu)) > 1:
+    given = read_rig(rig) if isinstance(rig, (str, Path)) else rig
+    factor = parse_units(units)
+    rigs: list[Rig | None] = []
+    for b in files:
+        if given is not None:
+            rigs.append(given)
+        elif is_smpl_skeleton(b):
+            rigs.append(None)
+        else:
+            found = detect_rig(b)
+            if found is None:
+                shown = ", ".join(b.names[:12]) + (", ..." if len(b.names) > 12 else "")
+                raise FormatError(f"unknown BVH skeleton (joints {shown}): none of the built-in rigs "
+                                  f"({', '.join(r.name for r in BUILT_IN)}) nor SMPL-22; give a JSON joint map "
+                                  "with --rig", b.source)
+            rigs.append(found)
+    if len({r.name if r else "smpl22" for r in rigs}) > 1:
         raise FormatError(f"the two BVH files use different skeletons: {paths[0]} and {paths[1]}")
     if len(files) == 2:
         a, b = files
@@ -71,22 +82,26 @@ def bvh_to_clip(paths: list[str | Path], fps: float = FPS, text: str | None = No
                 b.source,
             )
     source_fps = files[0].fps
-    if cmu[0]:
+    rig = rigs[0]
+    meta = {"source": [str(p) for p in paths], "source_fps": round(source_fps, 4),
+            "skeleton": rig.name if rig else "smpl22"}
+    if rig is None:
+        joints = np.stack([smpl_bvh_to_joints(b) for b in files])
+    else:
         # The pair shares a timeline: drop the same leading frames from both.
-        skip = max(leading_rest_frames(b) for b in files)
+        skip = max(leading_rest_frames(b) for b in files) if rig.tpose else 0
         if skip:  # and the frames that blend from the T-pose into the capture
             skip += tpose_blend_frames(source_fps)
-        people = [cmu_to_smpl22(b)[skip:] for b in files]
+        mapped = [rig_to_smpl22(b, rig, factor) for b in files]
+        people = [m[0][skip:] for m in mapped]
         if people[0].shape[0] < 2:
-            raise FormatError("BVH has no motion frames after the T-pose frame", files[0].source)
-    else:
-        people = [smpl_bvh_to_joints(b) for b in files]
-    joints = np.stack(people)
+            raise FormatError("BVH has fewer than 2 motion frames" + (" after the T-pose frame" if skip else ""),
+                              files[0].source)
+        joints = np.stack(people)
+        meta["metres_per_unit"] = round(mapped[0][1], 8)
     if round(source_fps, 3) != round(fps, 3):
         joints = resample_frames(joints, source_fps, fps, axis=1)
-    meta = {"source": [str(p) for p in paths], "source_fps": round(source_fps, 4),
-            "skeleton": profiles[0].name if cmu[0] else "smpl22"}
-    if cmu[0]:
+    if rig is not None:
         joints, tilt = level_floor(joints, fps)
         joints[..., 1] -= joints[..., 1].min()
         meta["floor_tilt_removed_deg"] = round(tilt, 3)
@@ -210,14 +225,17 @@ def detect_kind(paths: list[Path]) -> str:
 
 @dataclass(frozen=True)
 class InputOptions:
-    """How :func:`load_input` reads inputs: ``text`` to store, ``fps`` of BVH output, and for
-    sampler output the ``normalizer`` (the array is raw network output) and the Gaussian
-    ``smooth_sigma`` (frames) of the official ``infer.py``."""
+    """How :func:`load_input` reads inputs: ``text`` to store, ``fps`` of BVH output, for BVH the
+    ``rig`` (a JSON joint map; default: recognised) and ``units``, and for sampler output the
+    ``normalizer`` (the array is raw network output) and the Gaussian ``smooth_sigma`` (frames) of
+    the official ``infer.py``."""
 
     text: str | None = None
     fps: float = FPS
     normalizer: Normalizer | None = None
     smooth_sigma: float = 0.0
+    rig: str | Path | None = None
+    units: str | float | None = None
 
 
 def load_input(paths: str | Path | list[str | Path], kind: str | None = None,
@@ -228,7 +246,7 @@ def load_input(paths: str | Path | list[str | Path], kind: str | None = None,
     paths = [Path(p) for p in paths]
     kind = kind or detect_kind(paths)
     if kind == "bvh":
-        return bvh_to_clip(paths, fps=options.fps, text=options.text)
+        return bvh_to_clip(paths, fps=options.fps, text=options.text, rig=options.rig, units=options.units)
     if kind == "interhuman":
         if len(paths) not in (1, 2):
             raise FormatError("give motions_processed/person1/N.npy, or the person1 and person2 files")
