@@ -93,6 +93,89 @@ def real_clips(cmu_dir: str | Path) -> Iterator[tuple[str, str, Clip]]:
             yield name, activity_of(clean_description(row["description_A"])), bvh_to_clip(files)
 
 
+def bandai_clips(folder: str | Path) -> Iterator[tuple[str, str, Clip]]:
+    """``(name, content, clip)`` for every BVH of a Bandai Namco Research folder
+    (``dataset-1_{content}_{style}_{id}.bvh``; ``../shared/data/bandai``)."""
+    from intergen_phys.formats.convert import bvh_to_clip
+
+    files = sorted(Path(folder).glob("*.bvh"))
+    if not files:
+        raise DatasetError("no BVH files (a Bandai Namco Research folder is expected)", folder)
+    for path in files:
+        parts = path.stem.split("_")
+        yield path.stem, parts[1] if len(parts) > 2 else "other", bvh_to_clip([path])
+
+
+def group_of(name: str) -> str:
+    """The group a real clip is left out with: the CMU subject (``02`` of ``02_01``, the pair's
+    first subject) or the Bandai style (``happy`` of ``dataset-1_walk_happy_001``)."""
+    parts = name.split("_")
+    return parts[2] if name.startswith("dataset-") and len(parts) > 3 else parts[0]
+
+
+def per_clip_metrics(clips: Iterator[tuple[str, str, Clip]], progress: bool = False) -> dict[str, dict]:
+    """Every clip audited without thresholds: ``{name: {"activity", metric: value, ...}}`` for
+    :data:`BASELINE_METRICS`."""
+    from tqdm import tqdm
+
+    from intergen_phys.audit.runner import audit_clip  # the audit itself, as every clip gets it
+
+    unflagged = MetricParams(thresholds={})
+    out: dict[str, dict] = {}
+    for name, activity, clip in tqdm(list(clips), desc="real clips", disable=not progress):
+        metrics = audit_clip(clip, unflagged).metrics
+        out[name] = {"activity": activity, **{k: metrics[k] for k in BASELINE_METRICS}}
+    return out
+
+
+def fit_thresholds(per_clip: dict[str, dict]) -> dict[str, float]:
+    """Each flag's threshold by its rule (:data:`THRESHOLD_RULES`) from these clips' metrics."""
+    return {metric: round(rule.apply(np.array([c[metric] for c in per_clip.values()])), 6)
+            for metric, rule in THRESHOLD_RULES.items()}
+
+
+def flagged_clips(per_clip: dict[str, dict], thresholds: dict[str, float]) -> dict[str, list[str]]:
+    """Artifact -> the clips its threshold flags."""
+    return {artifact: sorted(n for n, c in per_clip.items() if c[metric] > thresholds[metric])
+            for artifact, metric in ARTIFACTS.items() if metric in thresholds}
+
+
+def rate_interval(count: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) interval of a rate ``count / n``."""
+    from scipy.stats import binomtest
+
+    if n == 0:
+        return 0.0, 1.0
+    interval = binomtest(count, n).proportion_ci(confidence, method="exact")
+    return float(interval.low), float(interval.high)
+
+
+def false_alarms(fit_on: dict[str, dict], test_on: dict[str, dict]) -> dict[str, dict]:
+    """Thresholds fitted on ``fit_on``, applied to clips they never saw (``test_on``): per artifact
+    the clips flagged, the rate and its 95 % interval (all real capture: every flag is false)."""
+    flagged = flagged_clips(test_on, fit_thresholds(fit_on))
+    n = len(test_on)
+    return {a: {"count": len(v), "clips": n, "rate": len(v) / n if n else 0.0,
+                "interval": rate_interval(len(v), n), "flagged": v} for a, v in flagged.items()}
+
+
+def leave_groups_out(per_clip: dict[str, dict]) -> dict[str, dict]:
+    """Leave-one-group-out within a corpus (:func:`group_of`): each group's clips flagged by the
+    thresholds fitted on the other groups, pooled over groups, per artifact."""
+    groups = sorted({group_of(n) for n in per_clip})
+    counts = {a: [] for a in ARTIFACTS}
+    for group in groups:
+        held = {n: c for n, c in per_clip.items() if group_of(n) == group}
+        rest = {n: c for n, c in per_clip.items() if group_of(n) != group}
+        if not rest:
+            continue
+        for artifact, entry in false_alarms(rest, held).items():
+            counts[artifact] += entry["flagged"]
+    n = len(per_clip)
+    return {a: {"count": len(v), "clips": n, "rate": len(v) / n if n else 0.0, "interval": rate_interval(len(v), n),
+                "flagged": sorted(v), "groups": len(groups)} for a, v in counts.items()}
+
+
 def distribution(values) -> dict:
     values = np.asarray([v for v in values if v is not None], dtype=float)
     if not values.size:
@@ -104,15 +187,7 @@ def distribution(values) -> dict:
 
 def build_baseline(cmu_dir: str | Path, progress: bool = False) -> dict:
     """Audit every real clip of ``cmu_dir`` and derive the thresholds (the shipped baseline's content)."""
-    from tqdm import tqdm
-
-    from intergen_phys.audit.runner import audit_clip  # the audit itself, as every clip gets it
-
-    unflagged = MetricParams(thresholds={})
-    clips: dict[str, dict] = {}
-    for name, activity, clip in tqdm(list(real_clips(cmu_dir)), desc="real clips", disable=not progress):
-        metrics = audit_clip(clip, unflagged).metrics
-        clips[name] = {"activity": activity, **{k: metrics[k] for k in BASELINE_METRICS}}
+    clips = per_clip_metrics(real_clips(cmu_dir), progress)
     if not clips:
         raise DatasetError("no real clips found", cmu_dir)
     overall = {k: distribution(c[k] for c in clips.values()) for k in BASELINE_METRICS}
@@ -120,10 +195,8 @@ def build_baseline(cmu_dir: str | Path, progress: bool = False) -> dict:
     per_activity = {a: {"clips": sum(c["activity"] == a for c in clips.values()),
                         **{k: distribution(c[k] for c in clips.values() if c["activity"] == a)
                            for k in BASELINE_METRICS}} for a in activities}
-    thresholds = {metric: round(rule.apply(np.array([c[metric] for c in clips.values()])), 6)
-                  for metric, rule in THRESHOLD_RULES.items()}
-    flagged = {artifact: sorted(n for n, c in clips.items() if c[metric] > thresholds[metric])
-               for artifact, metric in ARTIFACTS.items()}
+    thresholds = fit_thresholds(clips)
+    flagged = flagged_clips(clips, thresholds)
     return {
         "source": "scripts/real_baseline.py on the CMU Graphics Lab Motion Capture Database (../shared/data/cmu)",
         "clips": len(clips), "metrics": overall, "per_activity": per_activity,
@@ -135,5 +208,6 @@ def build_baseline(cmu_dir: str | Path, progress: bool = False) -> dict:
     }
 
 
-__all__ = ["ACTIVITIES", "BASELINE_METRICS", "THRESHOLD_RULES", "ThresholdRule", "activity_of", "build_baseline",
-           "distribution", "real_clips"]
+__all__ = ["ACTIVITIES", "BASELINE_METRICS", "THRESHOLD_RULES", "ThresholdRule", "activity_of", "bandai_clips",
+           "build_baseline", "distribution", "false_alarms", "fit_thresholds", "flagged_clips", "group_of",
+           "leave_groups_out", "per_clip_metrics", "rate_interval", "real_clips"]
