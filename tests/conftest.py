@@ -18,11 +18,13 @@ from intergen_phys.motion.representation import joints_to_raw
 SHARED = Path(os.environ.get("INTERGEN_PHYS_SHARED", Path(__file__).resolve().parents[1].parent / "shared"))
 REFERENCE = SHARED / "reference" / "intergen"
 CMU = SHARED / "data" / "cmu"
+BANDAI = SHARED / "data" / "bandai"
 
 
-def _need(path: Path) -> Path:
+def need(path: Path) -> Path:
+    """``path`` inside ../shared, or the test skips with the reason."""
     if not path.exists():
-        pytest.skip(f"{path} is absent: ../shared (reference vectors and CMU data) is not beside this clone")
+        pytest.skip(f"{path} is absent: ../shared (reference vectors and real capture) is not beside this clone")
     return path
 
 
@@ -31,7 +33,7 @@ def reference():
     """``reference(name)`` opens ``../shared/reference/intergen/<name>.npz``."""
 
     def load(name: str):
-        return np.load(_need(REFERENCE / f"{name}.npz"), allow_pickle=False)
+        return np.load(need(REFERENCE / f"{name}.npz"), allow_pickle=False)
 
     return load
 
@@ -41,12 +43,12 @@ def official_layout() -> dict:
     """The official checkpoint layout (``official_checkpoint_layout.json``) as a dict."""
     import json
 
-    return json.loads(_need(REFERENCE / "official_checkpoint_layout.json").read_text())
+    return json.loads(need(REFERENCE / "official_checkpoint_layout.json").read_text())
 
 
 @pytest.fixture
 def cmu_dir() -> Path:
-    return _need(CMU)
+    return need(CMU)
 
 
 @pytest.fixture

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import SHARED
+from conftest import BANDAI, need
 
 from intergen_phys.audit.calibrate import (
     BASELINE_METRICS,
@@ -17,8 +17,6 @@ from intergen_phys.audit.calibrate import (
 )
 from intergen_phys.physics.metrics import ARTIFACTS, shipped_baseline
 
-BANDAI = SHARED / "data" / "bandai"
-
 
 def _clip(float_mm: float = 0.0, **values) -> dict:
     base = {metric: 0.0 for metric in BASELINE_METRICS}
@@ -26,9 +24,7 @@ def _clip(float_mm: float = 0.0, **values) -> dict:
 
 
 def test_the_shipped_cmu_thresholds_flag_at_most_5_percent_of_a_studio_they_never_saw():
-    if not BANDAI.exists():
-        pytest.skip(f"{BANDAI} is absent: ../shared (real capture) is not beside this clone")
-    bandai = per_clip_metrics(bandai_clips(BANDAI))
+    bandai = per_clip_metrics(bandai_clips(need(BANDAI)))
     assert len(bandai) >= 100
     thresholds = shipped_baseline()["thresholds"]
     for artifact, metric in ARTIFACTS.items():

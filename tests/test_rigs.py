@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHARED
+from conftest import BANDAI as BANDAI_DIR
+from conftest import CMU, need
 
 from intergen_phys.cli import main
 from intergen_phys.errors import FormatError
@@ -17,15 +18,6 @@ from intergen_phys.formats.convert import bvh_to_clip
 from intergen_phys.formats.rigs import BANDAI, UNITS, detect_rig, read_rig, recognise_units
 from intergen_phys.motion.skeleton import JOINT_NAMES
 from intergen_phys.motion.world_check import check_world
-
-BANDAI_DIR = SHARED / "data" / "bandai"
-CMU = SHARED / "data" / "cmu"
-
-
-def _need(path: Path) -> Path:
-    if not path.exists():
-        pytest.skip(f"{path} is absent: ../shared (real capture) is not beside this clone")
-    return path
 
 
 def _left_is_left(joints: np.ndarray, fps: float = 30.0) -> float:
@@ -62,7 +54,7 @@ def _check_body(joints: np.ndarray, name: str) -> None:
 
 
 def test_every_bandai_clip_is_recognised_and_stands_on_the_floor():
-    files = sorted(_need(BANDAI_DIR).glob("*.bvh"))
+    files = sorted(need(BANDAI_DIR).glob("*.bvh"))
     assert len(files) >= 100
     for path in files:
         clip = bvh_to_clip([path])
@@ -76,7 +68,7 @@ def test_every_bandai_clip_is_recognised_and_stands_on_the_floor():
 
 
 def test_every_cmu_file_and_the_reexported_pair_convert():
-    cmu = _need(CMU)
+    cmu = need(CMU)
     files = sorted(cmu.glob("single/*.bvh")) + sorted(cmu.glob("pairs/*.bvh")) + sorted(cmu.glob("pairs30/*.bvh"))
     assert len(files) >= 58
     seen = set()
@@ -92,7 +84,7 @@ def test_every_cmu_file_and_the_reexported_pair_convert():
 
 def _renamed_bandai(tmp_path: Path) -> tuple[Path, dict]:
     """A Bandai file with every joint renamed ("mixamorig:" + name): no built-in rig knows it."""
-    source = _need(BANDAI_DIR) / "dataset-1_walk_normal_001.bvh"
+    source = need(BANDAI_DIR) / "dataset-1_walk_normal_001.bvh"
     text = source.read_text()
     bvh = read_bvh(source)
     for name in sorted(bvh.names, key=len, reverse=True):
@@ -119,7 +111,7 @@ def test_a_users_json_map_reads_a_rig_no_built_in_knows(tmp_path, capsys):
     (tmp_path / "map.json").write_text(json.dumps({"name": "mixamo-like", "units": "cm", "joints": joints}))
     assert main(["convert", str(path), "--out", str(tmp_path / "x.npz"), "--rig", str(tmp_path / "map.json")]) == 0
     mapped = bvh_to_clip([path], rig=tmp_path / "map.json")
-    built_in = bvh_to_clip([_need(BANDAI_DIR) / "dataset-1_walk_normal_001.bvh"])
+    built_in = bvh_to_clip([need(BANDAI_DIR) / "dataset-1_walk_normal_001.bvh"])
     same = [k for k in range(22) if k != 0]  # the pelvis point differs (Hips vs the thighs' midpoint)
     assert np.abs(mapped.joints[:, :, same] - built_in.joints[:, :, same]).max() < 0.02
     assert mapped.meta["skeleton"] == "mixamo-like"
@@ -159,7 +151,7 @@ def test_a_map_that_misses_or_invents_joints_is_one_clear_error(tmp_path):
 
 
 def test_built_in_rigs_are_told_apart_by_their_names():
-    cmu = _need(CMU)
+    cmu = need(CMU)
     assert detect_rig(read_bvh(cmu / "pairs30" / "22_16.bvh")).name == "cmu_reexport"
     assert detect_rig(read_bvh(cmu / "pairs" / "18_01.bvh")).name == "cmu31"
-    assert detect_rig(read_bvh(_need(BANDAI_DIR) / "dataset-1_bow_normal_001.bvh")).name == "bandai"
+    assert detect_rig(read_bvh(need(BANDAI_DIR) / "dataset-1_bow_normal_001.bvh")).name == "bandai"
