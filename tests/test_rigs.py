@@ -15,7 +15,7 @@ from intergen_phys.cli import main
 from intergen_phys.errors import FormatError
 from intergen_phys.formats.bvh import read_bvh
 from intergen_phys.formats.convert import bvh_to_clip
-from intergen_phys.formats.rigs import BANDAI, UNITS, detect_rig, read_rig, recognise_units
+from intergen_phys.formats.rigs import BANDAI, UNITS, detect_rig, joints_in_file_units, read_rig, recognise_units
 from intergen_phys.motion.skeleton import JOINT_NAMES
 from intergen_phys.motion.world_check import check_world
 
@@ -121,7 +121,7 @@ def test_units_given_or_recognised(tmp_path):
     path, joints = _renamed_bandai(tmp_path)
     (tmp_path / "nounits.json").write_text(json.dumps({"joints": joints}))
     rig = read_rig(tmp_path / "nounits.json")
-    assert rig.unit_to_m is None and recognise_units(read_bvh(path), rig) == UNITS["cm"]
+    assert rig.unit_to_m is None and recognise_units(joints_in_file_units(read_bvh(path), rig)) == UNITS["cm"]
     recognised = bvh_to_clip([path], rig=rig)
     assert recognised.meta["metres_per_unit"] == UNITS["cm"]
     as_inches = bvh_to_clip([path], rig=rig, units="inch")  # --units overrides

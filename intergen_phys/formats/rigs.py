@@ -182,26 +182,22 @@ def read_rig(path: str | Path) -> Rig:
     return Rig(str(spec.get("name", path.stem)), parse_units(spec.get("units"), path), points)
 
 
-def leg_length_units(bvh: Bvh, rig: Rig) -> float:
-    """The median hip-to-ankle distance over frames and both legs, in file units."""
-    pos = joints_in_file_units(bvh, rig)
-    return float(np.median(np.linalg.norm(pos[:, [1, 2]] - pos[:, [7, 8]], axis=-1)))
-
-
 #: A standing adult's hip-to-ankle length (m), the yardstick for recognising units.
 ADULT_LEG_M = 0.8
 
 
-def recognise_units(bvh: Bvh, rig: Rig) -> float:
-    """Metres per file unit whose legs come closest to an adult's (in log ratio): m, cm, mm,
-    inch or ASF units are 2.2x or more apart, and real legs are within 1.5x of 0.8 m."""
-    leg = leg_length_units(bvh, rig)
+def recognise_units(joints: np.ndarray, source: str | Path | None = None) -> float:
+    """Metres per file unit of SMPL-22 ``joints`` ``(F, 22, 3)`` in file units
+    (:func:`joints_in_file_units`): the unit whose legs (the median hip-to-ankle distance over frames
+    and both legs) come closest to an adult's in log ratio: m, cm, mm, inch or ASF units are 2.2x
+    or more apart, and real legs are within 1.5x of 0.8 m."""
+    leg = float(np.median(np.linalg.norm(joints[:, [1, 2]] - joints[:, [7, 8]], axis=-1)))
     if not np.isfinite(leg) or leg <= 0:
-        raise FormatError("cannot recognise the units: the legs have no length", bvh.source)
-    name, factor = min(UNITS.items(), key=lambda item: abs(np.log(leg * item[1] / ADULT_LEG_M)))
+        raise FormatError("cannot recognise the units: the legs have no length", source)
+    factor = min(UNITS.values(), key=lambda unit: abs(np.log(leg * unit / ADULT_LEG_M)))
     if abs(np.log(leg * factor / ADULT_LEG_M)) > np.log(2.0):
         raise FormatError(f"cannot recognise the units: legs of {leg:.4g} file units fit none of "
-                          f"{', '.join(UNITS)}; give --units", bvh.source)
+                          f"{', '.join(UNITS)}; give --units", source)
     return factor
 
 
@@ -237,7 +233,8 @@ def joints_in_file_units(bvh: Bvh, rig: Rig) -> np.ndarray:
 def rig_to_smpl22(bvh: Bvh, rig: Rig, unit_to_m: float | None = None) -> tuple[np.ndarray, float]:
     """SMPL-22 positions ``(F, 22, 3)`` in metres (Y-up, the file's frame rate) and the metres per
     file unit used: ``unit_to_m`` when given (``--units``), else the rig's, else recognised."""
+    joints = joints_in_file_units(bvh, rig)
     factor = unit_to_m if unit_to_m is not None else rig.unit_to_m
     if factor is None:
-        factor = recognise_units(bvh, rig)
-    return joints_in_file_units(bvh, rig) * factor, factor
+        factor = recognise_units(joints, bvh.source)
+    return joints * factor, factor
