@@ -20,11 +20,11 @@ from pathlib import Path
 from intergen_phys.audit.gate import (
     DEFAULT_GATE_ALPHA,
     DEFAULT_GATE_TOLERANCE,
-    REAL,
     RateChange,
     Rates,
     baseline_rates,
     compare,
+    is_report,
     report_rates,
 )
 from intergen_phys.errors import ParameterError
@@ -41,9 +41,7 @@ class ArtifactRateError(AssertionError):
 
 def _rates(source, what: str) -> Rates:
     """Rates of a report dict, a ``report.json`` path, clips, clip paths or folders (audited here)."""
-    if isinstance(source, dict) or (isinstance(source, str) and source == REAL and not Path(source).exists()):
-        return baseline_rates(source)
-    if isinstance(source, (str, Path)) and (Path(source).suffix == ".json" or (Path(source) / "report.json").is_file()):
+    if is_report(source):
         return baseline_rates(source)
     items = [source] if isinstance(source, (str, Path, Clip)) else list(source)
     if not items:

@@ -29,6 +29,17 @@ def usable_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def at_most_usable_cores(count: int, option: str) -> int:
+    """``count`` lowered to :func:`usable_cores`, with a one-line notice on stderr naming ``option``
+    when it was more (``--threads``, ``--workers``: never more than this process may use)."""
+    cores = usable_cores()
+    if count > cores:
+        print(f"notice: {option} {count} is more than the {cores} core(s) this process may use; using {cores}",
+              file=sys.stderr)
+        return cores
+    return count
+
+
 def limit_threads(count: int) -> int:
     """Use ``count`` compute threads from now on (PyTorch intra-op, OpenMP, OpenBLAS/MKL); returns it.
 

@@ -83,9 +83,9 @@ def real_capture_rates(baseline: dict | None = None) -> Rates:
     return Rates(int(baseline["clips"]), {a: len(v) for a, v in flagged.items()}, flagged)
 
 
-def read_report(path: str | Path) -> dict:
-    """An audit report from ``report.json`` (or the report folder holding it); one clear error when
-    it is missing or not a report."""
+def read_report(path: str | Path, what: str = "baseline report") -> dict:
+    """An audit report from ``report.json`` (or the report folder holding it); one clear error,
+    naming it as ``what``, when it is missing or not a report."""
     path = Path(path)
     if path.is_dir():
         if not (path / "report.json").is_file():
@@ -95,7 +95,7 @@ def read_report(path: str | Path) -> dict:
         report = json.loads(path.read_text(encoding="utf-8"))
         report["summary"]["artifact_rates"], report["summary"]["clips"]
     except FileNotFoundError:
-        raise IntergenPhysError("baseline report not found", path) from None
+        raise IntergenPhysError(f"{what} not found", path) from None
     except IsADirectoryError:
         raise IntergenPhysError("is a folder, not a report.json", path) from None
     except (json.JSONDecodeError, KeyError, TypeError, UnicodeDecodeError) as err:
@@ -131,13 +131,27 @@ def compare(current: Rates, baseline: Rates, alpha: float = DEFAULT_GATE_ALPHA,
 REAL = "real"
 
 
+def _names_real(source) -> bool:
+    return isinstance(source, str) and source == REAL and not Path(source).exists()
+
+
+def is_report(source) -> bool:
+    """Whether ``source`` names a baseline rather than clips: a report dict, ``"real"``, a
+    ``report.json`` path or a folder holding one."""
+    if isinstance(source, dict) or _names_real(source):
+        return True
+    if not isinstance(source, (str, Path)):
+        return False
+    return Path(source).suffix == ".json" or (Path(source) / "report.json").is_file()
+
+
 def baseline_rates(baseline: dict | str | Path) -> Rates:
     """The rates of a baseline: an audit report (a dict, its ``report.json`` or its folder) or
     ``"real"``, the shipped real-capture baseline. The CLI's ``--gate`` and the Python gates read
     baselines through this one function."""
     if isinstance(baseline, dict):
         return report_rates(baseline)
-    if isinstance(baseline, str) and baseline == REAL and not Path(baseline).exists():
+    if _names_real(baseline):
         return real_capture_rates()
     return report_rates(read_report(baseline))
 

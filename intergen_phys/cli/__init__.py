@@ -57,19 +57,14 @@ def build_parser() -> argparse.ArgumentParser:
 def apply_threads(requested: int | None) -> int:
     """Limit this process to ``--threads`` (or the default, :data:`THREADS_HELP`); a count above the
     usable cores is lowered to them with a one-line notice."""
-    from intergen_phys.threads import limit_threads, usable_cores
+    from intergen_phys.threads import at_most_usable_cores, limit_threads, usable_cores
 
-    cores = usable_cores()
     if requested is None:
         env = os.environ.get("OMP_NUM_THREADS", "")
-        requested = int(env) if env.isdigit() and int(env) >= 1 else cores
+        requested = int(env) if env.isdigit() and int(env) >= 1 else usable_cores()
     elif requested < 1:
         raise IntergenPhysError(f"--threads must be >= 1, got {requested}")
-    if requested > cores:
-        print(f"notice: --threads {requested} is more than the {cores} core(s) this process may use; "
-              f"using {cores}", file=sys.stderr)
-        requested = cores
-    return limit_threads(requested)
+    return limit_threads(at_most_usable_cores(requested, "--threads"))
 
 
 def main(argv: list[str] | None = None) -> int:

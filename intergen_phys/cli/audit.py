@@ -52,18 +52,16 @@ def audit(args: argparse.Namespace) -> int:
     from intergen_phys.audit import gate, parse_shard, run_audit, write_report
     from intergen_phys.audit.gate import baseline_rates, check_options, read_report
     from intergen_phys.audit.runner import AuditInterrupted
-    from intergen_phys.threads import usable_cores
+    from intergen_phys.threads import at_most_usable_cores
 
     shard = parse_shard(args.shard)
     if args.workers < 1:
         raise IntergenPhysError(f"--workers must be >= 1, got {args.workers}")
-    if args.workers > usable_cores() and not args.ray:
-        print(f"notice: --workers {args.workers} is more than the {usable_cores()} core(s) this process may use; "
-              f"using {usable_cores()}", file=sys.stderr)
-        args.workers = usable_cores()
+    if not args.ray:  # a Ray cluster's CPUs are not this machine's
+        args.workers = at_most_usable_cores(args.workers, "--workers")
     resumed = None
     if args.resume:
-        resumed = read_report(args.resume)
+        resumed = read_report(args.resume, "report to resume")
         if not resumed.get("partial"):
             print(f"notice: {args.resume} is a complete report; only inputs it does not hold are audited",
                   file=sys.stderr)

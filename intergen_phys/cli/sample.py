@@ -6,8 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from intergen_phys.cli.common import (
     EXIT_OK,
     add_force_option,
@@ -109,7 +107,7 @@ def controls_from_args(args: argparse.Namespace):
 def sample(args: argparse.Namespace) -> int:
     import torch
 
-    from intergen_phys.sampling.sampler import Sampler, read_prompts_file, read_timeline
+    from intergen_phys.sampling.sampler import Sampler, read_prompts_file, read_timeline, timeline_text
 
     prompts = list(args.prompts)
     if args.batch_file:
@@ -127,7 +125,7 @@ def sample(args: argparse.Namespace) -> int:
         check_output_folder(out)
     if single_file and len(prompts) > 1:
         raise IntergenPhysError(f"{len(prompts)} prompts need a folder for --out, not a .npz file", out)
-    texts = [" | ".join(dict.fromkeys(t for _, _, t in timeline))] if timeline else prompts
+    texts = [timeline_text(timeline)] if timeline else prompts
     paths = output_paths(out, texts)
     refuse_existing(paths, args.force)
     check_sampling_arguments(args)
@@ -178,6 +176,7 @@ def sample(args: argparse.Namespace) -> int:
 def check_sampling_arguments(args: argparse.Namespace) -> None:
     """The numbers of ``sample`` (and ``demo``), before anything loads."""
     from intergen_phys.model.schedule import respaced_timesteps
+    from intergen_phys.sampling.sampler import check_guidance
 
     positive("frames", args.frames, minimum=2)
     if not 1 <= args.steps <= 1000:
@@ -185,9 +184,6 @@ def check_sampling_arguments(args: argparse.Namespace) -> None:
     respaced_timesteps(sample_steps=args.steps)
     positive("batch-size", getattr(args, "batch_size", None), minimum=1)
     positive("seed", args.seed, strict=False)
-    if not np.isfinite(args.guidance) or args.guidance < 0:
-        # s = 0 is the unconditional model, 1 the conditional one; below 0 pushes away from the text
-        raise IntergenPhysError(f"--guidance must be a number >= 0 (1 = no guidance, 3.5 the default), "
-                                f"got {args.guidance}")
+    check_guidance(args.guidance)
     for name in ("window", "overlap"):
         positive(name, getattr(args, name, None), minimum=1)

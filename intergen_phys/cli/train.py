@@ -73,14 +73,19 @@ def _option_name(field_name: str) -> str:
     return "--" + flag.replace("_", "-")
 
 
+def _same_path(a, b) -> bool:
+    """The same file or folder, however it was spelled."""
+    import os
+
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return str(a) == str(b)
+
+
 def _same(field_name: str, given, saved) -> bool:
     if field_name in ("data", "init_from") and given is not None and saved is not None:
-        import os
-
-        try:  # the same folder, however it was spelled
-            return os.path.samefile(given, saved)
-        except OSError:
-            return str(given) == str(saved)
+        return _same_path(given, saved)
     if field_name == "overrides":
         return dict(given or {}) == dict(saved or {})
     return given == saved
@@ -114,7 +119,7 @@ def train(args: argparse.Namespace) -> int:
         run = args.resume if isinstance(args.resume, str) else args.out
         if run is None:
             raise TrainError("--resume needs the run folder: --resume RUN (or --out RUN --resume)")
-        if args.out is not None and isinstance(args.resume, str) and not _same("data", args.out, args.resume):
+        if args.out is not None and isinstance(args.resume, str) and not _same_path(args.out, args.resume):
             raise TrainError(f"--out {args.out} and --resume {args.resume} name different runs")
         args.out = run
         check_run_folder(args)

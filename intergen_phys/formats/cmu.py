@@ -1,6 +1,6 @@
 """CMU motion-capture BVH files: their skeletons, the added T-pose, and the tilted capture floor.
 
-The CMU BVH conversions come with three skeletons, each mapped by a profile:
+The CMU BVH conversions come with three skeletons:
 
 * ``cmu31`` (the pair 18_01/19_01): ``Hips, LHipJoint, LeftUpLeg, ..., Neck1, Head``,
   CMU ASF length units (metres = value x 0.0254 / 0.45), 120 fps.

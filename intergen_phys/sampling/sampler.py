@@ -211,8 +211,7 @@ class Sampler:
         controls = controls or Controls()
         frames = self.window if frames is None else frames
         check_length(frames, steps)
-        if not np.isfinite(guidance) or guidance < 0:
-            raise ParameterError("guidance", f"must be a number >= 0 (1 = no guidance), got {guidance}")
+        check_guidance(guidance)
         if batch_size < 1:
             raise ParameterError("batch_size", f"must be >= 1, got {batch_size}")
         if projection is not None:
@@ -288,8 +287,20 @@ class Sampler:
                                   "steps": diagnostics}
         if not controls.empty:
             meta["controls"] = WindowPlan(FloorFrame(), (), None, None, controls).report(joints)
-        return Clip(joints=joints, fps=FPS, text=" | ".join(dict.fromkeys(t for _, _, t in timeline)),
+        return Clip(joints=joints, fps=FPS, text=timeline_text(timeline),
                     features=world, meta=meta)
+
+
+def timeline_text(timeline: Sequence[tuple[int, int, str]]) -> str:
+    """A long clip's text: its timeline's prompts, each once, in order, joined by `` | ``."""
+    return " | ".join(dict.fromkeys(t for _, _, t in timeline))
+
+
+def check_guidance(guidance: float) -> None:
+    """The classifier-free guidance scale: a number >= 0 (0 the unconditional model, 1 the
+    conditional one without guidance; below 0 pushes away from the text)."""
+    if not np.isfinite(guidance) or guidance < 0:
+        raise ParameterError("guidance", f"must be a number >= 0 (1 = no guidance, 3.5 the default), got {guidance}")
 
 
 def check_length(frames: int, steps: int) -> None:
