@@ -101,7 +101,7 @@
                       <geom name="a_L_forearm" size="0.035 0.124683" pos="-0.0006 0.1246 0.0045" quat="0.694229 0.719746 0.00346587 0" type="capsule" contype="2" conaffinity="5" margin="0.02" rgba="0.25 0.45 0.85 1"/>
                       <body name="a_L_wrist" pos="-0.0012 0.2492 0.009">
                         <joint name="a_L_wrist" type="ball"/>
-                        <geom name="a_L_hand" size="0.03 0.075" pos="-0.000360916 0.0749503 0.00270687" quat="0.694229 0.719746 0.00346587 0" type="capsule" contype="2" conaffinity="5" margin="0.02" rgba="0.25 0.45 0.85 1"/>
+                        <geom name="a_L_hand" size="0.03 0.0704997" pos="-0.00033926 0.070453 0.00254445" quat="0.694229 0.719746 0.00346587 0" type="capsule" contype="2" conaffinity="5" margin="0.02" rgba="0.25 0.45 0.85 1"/>
                       </body>
                     </body>
                   </body>
@@ -121,7 +121,7 @@
                       <geom name="a_R_forearm" size="0.035 0.12774" pos="-0.0028 -0.12765 0.0039" quat="0.696229 -0.717647 0.0157416 0" type="capsule" contype="2" conaffinity="5" margin="0.02" rgba="0.25 0.45 0.85 1"/>
                       <body name="a_R_wrist" pos="-0.0056 -0.2553 0.0078">
                         <joint name="a_R_wrist" type="ball"/>
-                        <geom name="a_R_hand" size="0.03 0.075" pos="-0.00164396 -0.074947 0.0022898" quat="0.696229 -0.717647 0.0157416 0" type="capsule" contype="2" conaffinity="5" margin="0.02" rgba="0.25 0.45 0.85 1"/>
+                        <geom name="a_R_hand" size="0.03 0.0704997" pos="-0.00154532 -0.0704499 0.00215241" quat="0.696229 -0.717647 0.0157416 0" type="capsule" contype="2" conaffinity="5" margin="0.02" rgba="0.25 0.45 0.85 1"/>
                       </body>
                     </body>
                   </body>
@@ -215,7 +215,7 @@
                       <geom name="b_L_forearm" size="0.035 0.124683" pos="-0.0006 0.1246 0.0045" quat="0.694229 0.719746 0.00346587 0" type="capsule" contype="4" conaffinity="3" margin="0.02" rgba="0.9 0.55 0.2 1"/>
                       <body name="b_L_wrist" pos="-0.0012 0.2492 0.009">
                         <joint name="b_L_wrist" type="ball"/>
-                        <geom name="b_L_hand" size="0.03 0.075" pos="-0.000360916 0.0749503 0.00270687" quat="0.694229 0.719746 0.00346587 0" type="capsule" contype="4" conaffinity="3" margin="0.02" rgba="0.9 0.55 0.2 1"/>
+                        <geom name="b_L_hand" size="0.03 0.0704997" pos="-0.00033926 0.070453 0.00254445" quat="0.694229 0.719746 0.00346587 0" type="capsule" contype="4" conaffinity="3" margin="0.02" rgba="0.9 0.55 0.2 1"/>
                       </body>
                     </body>
                   </body>
@@ -235,7 +235,7 @@
                       <geom name="b_R_forearm" size="0.035 0.12774" pos="-0.0028 -0.12765 0.0039" quat="0.696229 -0.717647 0.0157416 0" type="capsule" contype="4" conaffinity="3" margin="0.02" rgba="0.9 0.55 0.2 1"/>
                       <body name="b_R_wrist" pos="-0.0056 -0.2553 0.0078">
                         <joint name="b_R_wrist" type="ball"/>
-                        <geom name="b_R_hand" size="0.03 0.075" pos="-0.00164396 -0.074947 0.0022898" quat="0.696229 -0.717647 0.0157416 0" type="capsule" contype="4" conaffinity="3" margin="0.02" rgba="0.9 0.55 0.2 1"/>
+                        <geom name="b_R_hand" size="0.03 0.0704997" pos="-0.00154532 -0.0704499 0.00215241" quat="0.696229 -0.717647 0.0157416 0" type="capsule" contype="4" conaffinity="3" margin="0.02" rgba="0.9 0.55 0.2 1"/>
                       </body>
                     </body>
                   </body>

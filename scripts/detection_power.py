@@ -5,8 +5,9 @@
 Real clips: CMU (singles and the real pairs of pairs/ and pairs30/) and Bandai Namco, up to
 ``--per-corpus`` of each (a seeded sample). Each artifact of ``audit.plant.PLANTERS`` (hover, a
 sliding planted foot, a stretching bone, two real persons shifted into each other, jitter, a
-one-frame teleport) is planted at each size into every clip its flag does not already fire on,
-and the clip audited with the shipped thresholds. Prints, per artifact and size, the fraction
+one-frame teleport, feet that keep only part of their lift where the person travels) is planted
+at each size into every clip its flag does not already fire on (and applies to), and the clip
+audited with the shipped thresholds. Prints, per artifact and size, the fraction
 detected by its own flag (and by any flag), with the exact 95 % interval. Target: >= 95 % at the
 middle size.
 """
@@ -52,7 +53,8 @@ def main() -> int:
         pick = rng.permutation(len(clips))[: args.per_corpus]
         corpora += [(clips[i][0], clips[i][2]) for i in sorted(pick)]
     pairs = list(real_pairs(Path(args.cmu)))
-    base = {name: set(audit_clip(clip).flags) for name, clip in corpora + pairs}
+    audited = {name: audit_clip(clip) for name, clip in corpora + pairs}
+    base = {name: set(result.flags) for name, result in audited.items()}
     print(f"{len(corpora)} real clips ({args.per_corpus} per corpus at most), {len(pairs)} real pairs")
     print("| artifact | size | detected by its flag | 95 % interval | by any flag |")
     print("|---|---|---|---|---|")
@@ -63,6 +65,8 @@ def main() -> int:
             for k, (name, clip) in enumerate(tqdm(pool, desc=f"{label} {size:g}", leave=False)):
                 if planter.artifact in base[name]:
                     continue  # already flagged: planting cannot show detection
+                if planter.needs and audited[name].metrics.get(planter.needs) is None:
+                    continue  # the flag does not apply (a glide needs a person who travels)
                 planted = planter.plant(clip.joints.astype(np.float64), size, np.random.default_rng([args.seed, k]))
                 flags = set(audit_clip(Clip(joints=planted, fps=clip.fps)).flags)
                 n += 1

@@ -62,18 +62,21 @@ def shifted_handshake(cmu: Path) -> None:
     joints = bvh_to_clip([cmu / "pairs" / "18_01.bvh", cmu / "pairs" / "19_01.bvh"]).joints.astype(float)
     line = (joints[0, :, 0] - joints[1, :, 0]) * [1, 0, 1]
     line /= np.linalg.norm(line, axis=-1, keepdims=True)
-    gap = measure(joints, 30.0).metrics["min_distance_m"]
-    print(f"\nthe captured handshake (closest capsules {gap * 100:.2f} cm apart) moved closer along the pelvis line:")
-    print("| moved closer (cm) | imposed overlap (cm) | separation_depth_max_m (cm) | penetration_max_m (cm) "
-          "| penetration_frame_ratio | collision_rate | penetration_sum_m (cm) | deepest pair |")
+    original = measure(joints, 30.0)
+    gap, body_gap = original.metrics["min_distance_m"], original.per_frame["body_distance_m"].min()
+    print(f"\nthe captured handshake (closest capsules {gap * 100:.2f} cm apart, {body_gap * 100:.1f} cm without the "
+          "hands) moved closer along the pelvis line:")
+    print("| moved closer (cm) | separation_depth_max_m (cm) | penetration_max_m (cm) "
+          "| penetration_frame_ratio | contact_frame_ratio | collision_rate | penetration_sum_m (cm) | deepest pair |")
     print("|---|---|---|---|---|---|---|---|")
-    for closer in (0.0, 0.05, 0.10, 0.15, 0.20):
+    for closer in (0.0, 0.10, 0.20, body_gap, body_gap + 0.05, body_gap + 0.10, body_gap + 0.15, body_gap + 0.20):
         moved = joints.copy()
         moved[1] += closer * line[:, None]
         m = measure(moved, 30.0).metrics
         pair = next(iter(m["penetration_pairs"]), "-")
-        print(f"| {closer * 100:.0f} | {max(closer - gap, 0) * 100:.2f} | {m['separation_depth_max_m'] * 100:.2f} | "
-              f"{m['penetration_max_m'] * 100:.2f} | {m['penetration_frame_ratio']:.3f} | {m['collision_rate']:.3f} | "
+        print(f"| {closer * 100:.1f} | {m['separation_depth_max_m'] * 100:.2f} | "
+              f"{m['penetration_max_m'] * 100:.2f} | {m['penetration_frame_ratio']:.3f} | "
+              f"{m['contact_frame_ratio']:.3f} | {m['collision_rate']:.3f} | "
               f"{m['penetration_sum_m'] * 100:.3f} | {pair} |")
 
 

@@ -18,18 +18,21 @@ from intergen_phys.audit.calibrate import (
     real_clips,
 )
 from intergen_phys.errors import DatasetError
-from intergen_phys.physics.metrics import ARTIFACTS, shipped_baseline
+from intergen_phys.physics.metrics import ARTIFACTS, LOWER_IS_WORSE, shipped_baseline
 
 SINGLES = {"09_10": "run", "13_11": "jump", "14_07": "reach"}
 PAIR = "18_01+19_01"
 #: The rules as the README and the baseline's docstring state them: (quantile, margin, floor).
-DOCUMENTED_RULES = {
-    "penetration_frame_ratio": (1.0, 1.0, 0.0),
-    "ground_penetrate_mm": (0.99, 1.5, 2.0),
-    "float_unsupported_mm": (0.5, 1.0, 1.0),
-    "skate_load_relative": (0.99, 1.25, 0.3),
-    "bone_length_std_max_mm": (0.95, 3.0, 5.0),
-    "jitter": (0.99, 1.25, 1.0),
+DOCUMENTED_RULES = {  # q, margin, floor (a cap where less is worse), lower_is_worse
+    "penetration_frame_ratio": (1.0, 1.0, 0.0, False),
+    "ground_penetrate_mm": (0.99, 1.5, 2.0, False),
+    "float_unsupported_mm": (0.5, 1.0, 1.0, False),
+    "skate_load_relative": (0.99, 1.25, 0.3, False),
+    "bone_length_std_max_mm": (0.95, 1.5, 5.0, False),
+    "jitter_relative": (0.95, 1.5, 1.0, False),
+    "pelvis_accel_max": (0.95, 1.5, 20.0, False),
+    "lowest_point_median_mm": (0.9, 1.5, 30.0, False),
+    "swing_clearance_m": (0.01, 0.6, 0.05, True),
 }
 
 
@@ -72,14 +75,17 @@ def test_per_clip_metrics_are_the_shipped_baselines(built):
     for name, clip in built["per_clip"].items():
         assert clip["activity"] == shipped[name]["activity"]
         for metric in BASELINE_METRICS:
+            if shipped[name][metric] is None:  # does not apply to this clip (a glide needs travel)
+                assert clip[metric] is None, (name, metric)
+                continue
             assert clip[metric] == pytest.approx(shipped[name][metric], rel=1e-6, abs=1e-9), (name, metric)
 
 
 def test_distributions_over_clips_and_per_activity(built):
     for metric in BASELINE_METRICS:
-        values = np.array([c[metric] for c in built["per_clip"].values()])
+        values = np.array([c[metric] for c in built["per_clip"].values() if c[metric] is not None])
         stats = built["metrics"][metric]
-        assert stats["n"] == 4
+        assert stats["n"] == len(values) and (len(values) == 4 or metric in ("swing_clearance_m", "steps_per_m"))
         assert stats["mean"] == pytest.approx(values.mean())
         assert stats["median"] == pytest.approx(np.median(values))
         assert stats["max"] == pytest.approx(values.max())
@@ -93,15 +99,20 @@ def test_distributions_over_clips_and_per_activity(built):
 
 
 def test_thresholds_follow_the_documented_rules_and_flag_the_clips_above_them(built):
-    assert {m: (r.q, r.margin, r.floor) for m, r in THRESHOLD_RULES.items()} == DOCUMENTED_RULES
-    assert built["rules"] == {m: {"q": q, "margin": k, "floor": f, "why": THRESHOLD_RULES[m].why}
-                              for m, (q, k, f) in DOCUMENTED_RULES.items()}
+    assert {m: (r.q, r.margin, r.floor, r.lower_is_worse) for m, r in THRESHOLD_RULES.items()} == DOCUMENTED_RULES
+    assert built["rules"] == {m: {"q": q, "margin": k, "floor": f, "lower_is_worse": low,
+                                  "why": THRESHOLD_RULES[m].why}
+                              for m, (q, k, f, low) in DOCUMENTED_RULES.items()}
     clips = built["per_clip"]
-    for metric, (q, margin, floor) in DOCUMENTED_RULES.items():
-        values = np.array([c[metric] for c in clips.values()])
-        assert built["thresholds"][metric] == pytest.approx(max(floor, margin * np.quantile(values, q)), abs=1e-6)
+    for metric, (q, margin, floor, low) in DOCUMENTED_RULES.items():
+        values = np.array([c[metric] for c in clips.values() if c[metric] is not None])
+        scaled = margin * np.quantile(values, q)
+        assert built["thresholds"][metric] == pytest.approx(min(floor, scaled) if low else max(floor, scaled),
+                                                            abs=1e-6)
     for artifact, metric in ARTIFACTS.items():
-        expected = sorted(n for n, c in clips.items() if c[metric] > built["thresholds"][metric])
+        limit = built["thresholds"][metric]
+        expected = sorted(n for n, c in clips.items() if c[metric] is not None
+                          and (c[metric] < limit if metric in LOWER_IS_WORSE else c[metric] > limit))
         assert built["real_clips_flagged"][artifact] == expected
     # As in the full baseline: 09_10 (a dropout-ridden run) floats, the jump 13_11 is clean.
     assert "09_10" in built["real_clips_flagged"]["float"]

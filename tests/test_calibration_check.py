@@ -15,11 +15,11 @@ from intergen_phys.audit.calibrate import (
     per_clip_metrics,
     rate_interval,
 )
-from intergen_phys.physics.metrics import ARTIFACTS, shipped_baseline
+from intergen_phys.physics.metrics import ARTIFACTS, beyond, shipped_baseline
 
 
 def _clip(float_mm: float = 0.0, **values) -> dict:
-    base = {metric: 0.0 for metric in BASELINE_METRICS}
+    base = {metric: 0.0 for metric in BASELINE_METRICS} | {"swing_clearance_m": None, "steps_per_m": None}
     return {"activity": "walk", **base, "float_unsupported_mm": float_mm, **values}
 
 
@@ -28,7 +28,7 @@ def test_the_shipped_cmu_thresholds_flag_at_most_5_percent_of_a_studio_they_neve
     assert len(bandai) >= 100
     thresholds = shipped_baseline()["thresholds"]
     for artifact, metric in ARTIFACTS.items():
-        flagged = [n for n, c in bandai.items() if c[metric] > thresholds[metric]]
+        flagged = [n for n, c in bandai.items() if beyond(metric, c[metric], thresholds[metric])]
         assert len(flagged) / len(bandai) <= 0.05, (artifact, flagged)
 
 
@@ -44,11 +44,12 @@ def test_false_alarms_use_thresholds_fitted_on_the_other_clips_only():
 
 def test_leave_one_group_out_judges_each_group_by_the_others():
     per_clip = {**{f"02_{k:02d}": _clip() for k in range(5)}, **{f"05_{k:02d}": _clip() for k in range(5)},
-                "07_01": _clip(jitter=50.0)}
+                "07_01": _clip(jitter_relative=50.0)}
     # subject 07 alone holds the high jitter: judged by 02 and 05 it is flagged; in-sample it would set
-    # the threshold itself (1.25 x the 99th percentile) and pass
+    # the threshold itself (1.5 x the 95th percentile) and pass
     result = leave_groups_out(per_clip)
     assert result["jitter"]["flagged"] == ["07_01"] and result["jitter"]["groups"] == 3
+    assert result["glide"]["flagged"] == []  # no clip travels: the glide flag does not apply
     assert group_of("02_01") == "02" and group_of("18_01+19_01") == "18"
     assert group_of("dataset-1_walk_happy_001") == "happy"
 

@@ -11,7 +11,7 @@ from intergen_phys.motion.skeleton import ANKLES, HIPS, KNEES, TOES, bone_length
 from intergen_phys.physics.capsules import geom_capsules
 from intergen_phys.physics.frame import to_yup
 from intergen_phys.physics.ground import GRAVITY_MPS2, ballistic_residual
-from intergen_phys.physics.metrics import ARTIFACTS, MetricParams, flags, measure, shipped_baseline
+from intergen_phys.physics.metrics import ARTIFACTS, LOWER_IS_WORSE, MetricParams, flags, measure, shipped_baseline
 from intergen_phys.physics.project import _two_bone_knee
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.scene import run_poses
@@ -77,6 +77,52 @@ def test_a_long_hover_is_unsupported_even_when_low():
     hover[10:50, :, 1] += 0.08  # 8 cm up for 1.3 s, no arc
     m = measure(hover[None], FPS)
     assert "float" in m.flags and m.metrics["float_unsupported_mm"] > 30
+
+
+def _lifted(offsets):
+    """The standing skeleton lifted by ``offsets`` (m) per frame, as one person ``(1, T, 22, 3)``."""
+    joints = standing(len(offsets))
+    joints[..., 1] += np.asarray(offsets)[:, None]
+    return joints[None]
+
+
+def test_a_slow_fall_and_one_frame_teleports_are_unsupported():
+    t = np.arange(0, 0.5, 1 / FPS)
+    slow_fall = np.clip(np.concatenate([np.zeros(10), 0.4 - 1.5 * t**2, np.zeros(10)]), 0, None)  # a = -3 m/s^2
+    m = measure(_lifted(slow_fall), FPS)
+    assert "float" in m.flags and m.metrics["unexplained_flights"] == 1
+    for up in (0.1, 0.2):  # one frame in the air: judged with its supported neighbours
+        spike = np.zeros(30)
+        spike[15] = up
+        assert "float" in measure(_lifted(spike), FPS).flags
+    # a genuine 1-frame hop of 6 cm is not possible either (it needs 0.22 s in the air)
+
+
+@pytest.mark.parametrize("fps", [30.0, 120.0])
+def test_take_off_and_landing_frames_need_not_be_ballistic(fps):
+    """The COM of a real jump: the take-off frames still accelerating up and the landing frames
+    compressed, 8 cm under the parabola. At 30 fps the fit with those frames misses by more than
+    the tolerance; without them the flight is ballistic. A hover is not rescued by leaving frames
+    out, and neither is a flight whose second half jumps 15 cm (a teleport mid-air)."""
+    from intergen_phys.physics.ground import GroundParams, flight_residual
+
+    tolerance = GroundParams().ballistic_residual_m
+    trim = int(round(fps / 30))
+    t = np.arange(-3 * trim, int(0.4 * fps) + 1 + 3 * trim) / fps
+    com = 0.3 + 1.96 * t - GRAVITY_MPS2 * t**2 / 2
+    com[:3 * trim] -= 0.08
+    com[-3 * trim:] -= 0.08
+    flight = com[3 * trim:-3 * trim]
+    start, stop = 3 * trim, 3 * trim + len(flight)
+    if fps == 30:
+        assert ballistic_residual(com[start - 1:stop + 1], fps) > tolerance
+    assert flight_residual(com, start, stop, fps) < 1e-6
+    hover = com.copy()
+    hover[start:stop] = flight.max()
+    assert flight_residual(hover, start, stop, fps) > tolerance
+    broken = com.copy()
+    broken[start + len(flight) // 2:stop] += 0.15
+    assert flight_residual(broken, start, stop, fps) > tolerance
 
 
 def _dragged_foot(speed=0.3, frames=30):
@@ -153,8 +199,10 @@ def test_every_threshold_from_both_sides(artifact):
     metric = ARTIFACTS[artifact]
     params = MetricParams()
     limit = params.thresholds[metric]
-    assert flags({metric: limit * 0.999}, params) == [] and flags({metric: limit}, params) == []
-    assert flags({metric: limit * 1.001 + 1e-9}, params) == [artifact]
+    inside, outside = (limit * 1.001 + 1e-9, limit * 0.999) if metric in LOWER_IS_WORSE else \
+        (limit * 0.999, limit * 1.001 + 1e-9)
+    assert flags({metric: inside}, params) == [] and flags({metric: limit}, params) == []
+    assert flags({metric: outside}, params) == [artifact]
 
 
 def _handshake(cmu_dir):
@@ -164,37 +212,49 @@ def _handshake(cmu_dir):
 
 
 def test_penetration_on_the_real_handshake_moved_closer(cmu_dir):
-    """The captured handshake is contact, not penetration; moved 5-20 cm closer along the line
-    between the pelvises, the separation depth equals the imposed overlap within 2 mm."""
+    """The captured handshake is contact, not penetration. Moved closer along the line between the
+    pelvises, the hands bend past each other (no penetration while only they overlap); once the
+    bodies overlap (forearms, from the first shift at which they touch), the separation depth grows
+    with the imposed overlap within 2 mm."""
     joints = _handshake(cmu_dir)
-    original = measure(joints, FPS).metrics
-    assert original["penetration_max_m"] == 0 and original["penetration_frame_ratio"] == 0
-    assert any("R_hand" in pair for event in original["contact_events"] for pair in event["pairs"])
-    gap = original["min_distance_m"]
+    original = measure(joints, FPS)
+    assert original.metrics["penetration_max_m"] == 0 and original.metrics["penetration_frame_ratio"] == 0
+    assert any("R_hand" in pair for event in original.metrics["contact_events"] for pair in event["pairs"])
     line = (joints[0, :, 0] - joints[1, :, 0]) * [1, 0, 1]
     line /= np.linalg.norm(line, axis=-1, keepdims=True)
-    previous = 0.0
-    for closer in (0.05, 0.10, 0.15, 0.20):
-        moved = joints.copy()
-        moved[1] += closer * line[:, None]
-        m = measure(moved, FPS).metrics
-        assert m["separation_depth_max_m"] == pytest.approx(closer - gap, abs=0.002)
+
+    def moved(closer):
+        out = joints.copy()
+        out[1] += closer * line[:, None]
+        return measure(out, FPS).metrics
+
+    body_gap = original.per_frame["body_distance_m"].min()
+    hands_overlap = moved(body_gap * 0.8)  # wrists 8 cm apart: the hands lie side by side
+    assert hands_overlap["penetration_frame_ratio"] == 0 and hands_overlap["contact_frame_ratio"] > 0.2
+    first = moved(body_gap + 0.05)
+    touch = body_gap + 0.05 - first["separation_depth_max_m"]  # the shift at which the bodies meet on the line
+    assert body_gap - 1e-9 <= touch < body_gap + 0.03  # at least the gap: the line is not the gap's direction
+    previous = first["separation_depth_max_m"]
+    for overlap in (0.10, 0.15, 0.20):
+        m = moved(touch + overlap)
+        assert m["separation_depth_max_m"] == pytest.approx(overlap, abs=0.002)
         assert m["separation_depth_max_m"] > previous
         previous = m["separation_depth_max_m"]
-        # The contact depth of the hand capsules is capped by their radii (about 3 cm each).
-        assert 0.01 < m["penetration_max_m"] < 0.07 and m["collision_rate"] > 0 and m["penetration_sum_m"] > 0
+        assert m["penetration_max_m"] > 0.03 and m["collision_rate"] > 0 and m["penetration_sum_m"] > 0
 
 
 def test_real_capture_baseline_reproduces_the_shipped_thresholds(cmu_dir):
     from intergen_phys.audit.calibrate import build_baseline
 
     rebuilt, shipped = build_baseline(cmu_dir), shipped_baseline()
-    assert rebuilt["clips"] == shipped["clips"] == 53
+    assert rebuilt["clips"] == shipped["clips"] == 56
     for metric, value in shipped["thresholds"].items():
         assert rebuilt["thresholds"][metric] == pytest.approx(value, rel=1e-6), metric
     # Every real clip a flag fires on really has the artifact (see the README's calibration table).
+    # 03_01/03_02 walk over obstacles (no single floor), 09_10 has dropout frames, 14_07/14_08 hang from
+    # a bar they jump up to grab, 16_01's time base makes its jump last 1.4 s.
     genuine = {"float": {"03_01", "03_02", "09_10", "14_07", "14_08", "16_01"}, "bone_drift": {"03_02", "09_10"},
-               "jitter": {"09_10"}}
+               "hover": {"03_01", "03_02", "09_10"}, "jitter": {"09_10"}, "teleport": {"03_02", "09_10"}}
     for artifact, clips in rebuilt["real_clips_flagged"].items():
         assert set(clips) == genuine.get(artifact, set()), artifact
     json.dumps(rebuilt)  # the baseline is plain data

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from intergen_phys.audit.plant import PLANTERS, hover, jitter, shift_into, slide, stretch, teleport
+from intergen_phys.audit.plant import PLANTERS, hover, jitter, shift_into, shuffle, slide, stretch, teleport
 from intergen_phys.audit.runner import audit_clip
 from intergen_phys.data.synthetic import example_pair, walk
 from intergen_phys.formats.clip import Clip
@@ -29,7 +29,10 @@ def test_each_planter_plants_its_size():
     assert noisy.std() == pytest.approx(0.01, rel=0.05)
     jumped = np.linalg.norm((teleport(one, 0.3, _rng()) - one)[0, :, 0], axis=-1)
     assert (jumped > 0.29).sum() == 1
-    assert set(PLANTERS) == {"hover", "slide", "stretch", "shift_into", "jitter", "teleport"}
+    assert set(PLANTERS) == {"hover", "slide", "stretch", "shift_into", "jitter", "teleport", "shuffle"}
+    lifted = shuffle(one, 0.01, _rng())
+    for toe in (10, 11):
+        assert np.ptp(one[0, :, toe, 1]) > 0.02 and np.ptp(lifted[0, :, toe, 1]) == pytest.approx(0.01)
 
 
 def test_two_persons_shifted_into_each_other_overlap_by_the_size():
@@ -51,5 +54,6 @@ def test_the_audit_catches_a_stretching_bone_and_a_10cm_hover_on_a_real_clip(cmu
     joints = clip.joints.astype(np.float64)
     assert not {"bone_drift", "float"} & set(audit_clip(clip).flags)
     assert "bone_drift" in audit_clip(Clip(joints=stretch(joints, 0.01, _rng()))).flags
-    assert "float" in audit_clip(Clip(joints=hover(joints, 0.10, _rng()))).flags
+    assert {"float", "hover"} <= set(audit_clip(Clip(joints=hover(joints, 0.10, _rng()))).flags)
+    assert "hover" in audit_clip(Clip(joints=hover(joints, 0.05, _rng()))).flags
     assert "float" not in audit_clip(Clip(joints=hover(joints, 0.02, _rng()))).flags  # under the 5 cm air band

@@ -214,10 +214,16 @@ def test_an_edit_at_every_step_keeps_the_shipped_model_on_its_feet():
 
 
 def test_colliding_hands_are_bent_away_and_the_persons_stay_put():
-    """T-posed persons side by side whose hands overlap by ~10 cm: the arms bend, the pelvises keep their distance."""
+    """T-posed persons side by side whose forearms overlap (each wrist inside the other's forearm): the
+    arms bend, the pelvises keep their distance. Hands that merely overlap bend out of the way by
+    themselves (the audit's compliant hands), so at 1.45 m apart nothing is pushed."""
     pose = rest_pose()
     pose[:, 1] -= pose[:, 1].min()
-    joints = np.stack([np.repeat(pose[None], 10, 0), np.repeat(pose[None] + [1.45, 0, 0], 10, 0)])
+    apart = lambda dx: np.stack([np.repeat(pose[None], 10, 0), np.repeat(pose[None] + [dx, 0, 0], 10, 0)])  # noqa: E731
+    hands_only = apart(1.45)
+    assert measure(hands_only, 30.0).metrics["penetration_max_m"] == 0
+    assert np.abs(project(hands_only, 30.0).joints - hands_only).max() < 1e-9
+    joints = apart(1.35)
     before = measure(joints, 30.0).metrics
     assert before["penetration_max_m"] > 0.05
     assert all(name.split("|")[0][2:] in ("L_forearm", "L_hand") for name in before["penetration_pairs"])

@@ -7,7 +7,7 @@ The baseline itself (``intergen_phys/assets/real_baseline.json``) is built by
 
 from __future__ import annotations
 
-from intergen_phys.physics.metrics import ARTIFACTS, shipped_baseline
+from intergen_phys.physics.metrics import ARTIFACTS, LOWER_IS_WORSE, shipped_baseline
 
 
 def reference(metric: str, baseline: dict | None = None) -> dict | None:
@@ -32,6 +32,10 @@ METRIC_WORDS = {
     "skate_load_relative": ("load-bearing foot slip", "x (passing speed + 0.2 m/s)"),
     "bone_length_std_max_mm": ("bone-length drift", "mm std"),
     "jitter": ("jitter", "m/s^2"),
+    "jitter_relative": ("joint acceleration per speed", "1/s"),
+    "pelvis_accel_max": ("peak pelvis acceleration", "m/s^2"),
+    "lowest_point_median_mm": ("median height of the lowest body point", "mm"),
+    "swing_clearance_m": ("toe lift of the swings while travelling", "m"),
 }
 
 
@@ -46,7 +50,10 @@ def verdict(metrics: dict, flags: list[str], thresholds: dict[str, float], basel
         value, limit = metrics[metric], thresholds[metric]
         ref = reference(metric, baseline)
         real = f"real capture median {ref['median']:.3g}, p99 {ref['p99']:.3g}" if ref else "no real reference"
-        times = f", {value / limit:.1f}x the threshold" if limit > 0 else ""
+        if metric in LOWER_IS_WORSE:
+            times = f", under the threshold {limit:.3g}"
+        else:
+            times = f", {value / limit:.1f}x the threshold" if limit > 0 else ""
         parts.append(f"{artifact} ({words} {value:.3g} {unit}{times}; {real})")
     return "; ".join(parts)
 

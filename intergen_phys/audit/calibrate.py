@@ -19,7 +19,7 @@ import numpy as np
 
 from intergen_phys.errors import DatasetError
 from intergen_phys.formats.clip import Clip
-from intergen_phys.physics.metrics import ARTIFACTS, MetricParams
+from intergen_phys.physics.metrics import ARTIFACTS, MetricParams, beyond
 
 #: Metrics whose real-capture distribution the baseline records (flagged ones included).
 BASELINE_METRICS = (
@@ -27,41 +27,61 @@ BASELINE_METRICS = (
     "contact_frame_ratio",
     "ground_penetrate_mm", "float_mm", "float_unsupported_mm", "skate_mm", "skate_ratio", "skate_load_mps",
     "skate_load_relative", "phys_err_mm", "bone_length_std_max_mm", "bone_length_std_mean_mm", "jitter",
+    "jitter_relative", "pelvis_accel_max", "lowest_point_median_mm", "swing_clearance_m", "steps_per_m",
 )
 
 
 @dataclass(frozen=True)
 class ThresholdRule:
     """``threshold = max(floor, margin * quantile(real values, q))``: above what real capture
-    shows (``q``, ``margin``), and never below a physical tolerance (``floor``)."""
+    shows (``q``, ``margin``), and never below a physical tolerance (``floor``). For a metric
+    where less is worse (:data:`~intergen_phys.physics.metrics.LOWER_IS_WORSE`) the rule is
+    mirrored: ``min(floor, margin * quantile)`` with ``margin < 1``, below what real capture
+    shows and never above ``floor``. Clips where the metric does not apply (``None``) are left
+    out of the quantile."""
 
     q: float
     margin: float
     floor: float
     why: str
+    lower_is_worse: bool = False
 
     def apply(self, values: np.ndarray) -> float:
-        return float(max(self.floor, self.margin * np.quantile(values, self.q)))
+        values = np.array([v for v in values if v is not None], dtype=float)
+        if not values.size:
+            return float(self.floor)
+        scaled = self.margin * np.quantile(values, self.q)
+        return float(min(self.floor, scaled) if self.lower_is_worse else max(self.floor, scaled))
 
 
 #: One rule per flagged metric. The physically judged ones are zero on clean capture: any
 #: unexplained flight worth more than 1 mm is a flag, and the real clips above it really float
 #: (walking over obstacles with no single floor, hanging from a bar, a file whose time base makes
-#: its jump non-ballistic, dropout frames). Load-bearing slip relative to speed, ground
-#: penetration and jitter sit a margin above the real 99th percentile; bone drift three times
-#: above the 95th (two real files really change their bone lengths by more). Person-person
-#: penetration is not calibrated on singles: any frame deeper than the 1 cm tolerance is a flag.
+#: its jump non-ballistic, dropout frames). Load-bearing slip relative to speed and ground
+#: penetration sit a margin above the real 99th percentile; jitter (acceleration per speed), the
+#: pelvis' peak acceleration and the median lowest point a margin above the 95th or 90th (the
+#: clips beyond them are the broken and the uneven-terrain files); bone drift 1.5 times
+#: above the 95th and at least 5 mm (two real files really change their bone lengths by more; the
+#: two-person captures, with their occluded markers, reach 3.3 mm). Person-person penetration: any
+#: frame deeper than the 1 cm tolerance is a flag, and the four real pairs (handshake, hand on
+#: shoulder, low-five, jumping jacks side by side) have none. A glide: swings that lift the toe
+#: less than 0.6 x the lowest real clips' (1st percentile), never more than 5 cm.
 THRESHOLD_RULES: dict[str, ThresholdRule] = {
     "penetration_frame_ratio": ThresholdRule(1.0, 1.0, 0.0, "any frame with a pair deeper than 1 cm"),
     "ground_penetrate_mm": ThresholdRule(0.99, 1.5, 2.0, "1.5 x the real 99th percentile, at least 2 mm"),
     "float_unsupported_mm": ThresholdRule(0.5, 1.0, 1.0, "unexplained flight worth more than 1 mm on average"),
     "skate_load_relative": ThresholdRule(0.99, 1.25, 0.3, "1.25 x the real 99th percentile, at least 0.3"),
-    "bone_length_std_max_mm": ThresholdRule(0.95, 3.0, 5.0, "3 x the real 95th percentile, at least 5 mm"),
-    "jitter": ThresholdRule(0.99, 1.25, 1.0, "1.25 x the real 99th percentile"),
+    "bone_length_std_max_mm": ThresholdRule(0.95, 1.5, 5.0, "1.5 x the real 95th percentile, at least 5 mm"),
+    "jitter_relative": ThresholdRule(0.95, 1.5, 1.0, "1.5 x the real 95th percentile"),
+    "pelvis_accel_max": ThresholdRule(0.95, 1.5, 20.0, "1.5 x the real 95th percentile, at least 20 m/s^2"),
+    "lowest_point_median_mm": ThresholdRule(0.9, 1.5, 30.0, "1.5 x the real 90th percentile, at least 30 mm"),
+    "swing_clearance_m": ThresholdRule(0.01, 0.6, 0.05, "0.6 x the real 1st percentile, at most 5 cm",
+                                       lower_is_worse=True),
 }
 
 #: Activities by the words of the CMU description, first match wins.
-ACTIVITIES = (("uneven terrain", "uneven"), ("grab", "reach"), ("shake hands", "pair"), ("jump", "jump"),
+ACTIVITIES = (("uneven terrain", "uneven"), ("grab", "reach"), ("shake hands", "pair"), ("shoulder", "pair"),
+              ("five", "pair"), ("jump", "jump"),
               ("run", "run"), ("jog", "run"), ("walk", "walk"))
 
 
@@ -72,7 +92,8 @@ def activity_of(description: str) -> str:
 
 def real_clips(cmu_dir: str | Path) -> Iterator[tuple[str, str, Clip]]:
     """``(name, activity, clip)`` for every real clip of a CMU folder: each single trial and each
-    real two-person capture (``two_person_trials.tsv`` rows whose files are present)."""
+    real two-person capture (``two_person_trials.tsv`` rows whose files are present in ``pairs/``
+    (120 fps) or ``pairs30/`` (30 fps))."""
     import csv
 
     from intergen_phys.data.cmu_build import clean_description, read_index
@@ -87,10 +108,12 @@ def real_clips(cmu_dir: str | Path) -> Iterator[tuple[str, str, Clip]]:
     tsv = cmu_dir / "two_person_trials.tsv"
     rows = list(csv.DictReader(tsv.open(encoding="utf-8"), delimiter="\t")) if tsv.is_file() else []
     for row in rows:
-        files = [cmu_dir / "pairs" / f"{row[k]}.bvh" for k in ("file_A", "file_B")]
-        if all(f.is_file() for f in files):
-            name = f"{row['file_A']}+{row['file_B']}"
-            yield name, activity_of(clean_description(row["description_A"])), bvh_to_clip(files)
+        for folder in ("pairs", "pairs30"):
+            files = [cmu_dir / folder / f"{row[k]}.bvh" for k in ("file_A", "file_B")]
+            if all(f.is_file() for f in files):
+                name = f"{row['file_A']}+{row['file_B']}"
+                yield name, activity_of(clean_description(row["description_A"])), bvh_to_clip(files)
+                break
 
 
 def bandai_clips(folder: str | Path) -> Iterator[tuple[str, str, Clip]]:
@@ -136,7 +159,7 @@ def fit_thresholds(per_clip: dict[str, dict]) -> dict[str, float]:
 
 def flagged_clips(per_clip: dict[str, dict], thresholds: dict[str, float]) -> dict[str, list[str]]:
     """Artifact -> the clips its threshold flags."""
-    return {artifact: sorted(n for n, c in per_clip.items() if c[metric] > thresholds[metric])
+    return {artifact: sorted(n for n, c in per_clip.items() if beyond(metric, c.get(metric), thresholds[metric]))
             for artifact, metric in ARTIFACTS.items() if metric in thresholds}
 
 
@@ -201,7 +224,7 @@ def build_baseline(cmu_dir: str | Path, progress: bool = False) -> dict:
         "source": "scripts/real_baseline.py on the CMU Graphics Lab Motion Capture Database (../shared/data/cmu)",
         "clips": len(clips), "metrics": overall, "per_activity": per_activity,
         "thresholds": thresholds,
-        "rules": {m: {"q": r.q, "margin": r.margin, "floor": r.floor, "why": r.why}
+        "rules": {m: {"q": r.q, "margin": r.margin, "floor": r.floor, "lower_is_worse": r.lower_is_worse, "why": r.why}
                   for m, r in THRESHOLD_RULES.items()},
         "real_clips_flagged": flagged,
         "per_clip": clips,

@@ -60,17 +60,23 @@ def stretch(joints: np.ndarray, amplitude_m: float, rng: np.random.Generator) ->
 
 def shift_into(joints: np.ndarray, overlap_m: float, rng: np.random.Generator) -> np.ndarray:
     """Two-person clips: person 2 moved toward person 1 along the line between the pelvises until
-    their bodies overlap by ``overlap_m`` beyond their closest approach (the separation the clip
-    has is closed first, measured in the MuJoCo scene)."""
+    their bodies (hands left out) overlap by ``overlap_m`` beyond their closest approach (the
+    separation the clip has is closed first, measured in the MuJoCo scene)."""
     from intergen_phys.physics.metrics import measure
 
     if joints.shape[0] != 2:
         raise ValueError("shift_into needs two persons")
-    gap = max(measure(joints, FPS).metrics["min_distance_m"], 0.0)
+    # The bodies from the wrists up (hands that overlap bend out of the way: physics.hands). The
+    # closest approach is not along the line, so the shift at which the bodies first meet on it
+    # is found from the separation depth of a shift that surely overlaps.
+    gap = max(float(measure(joints, FPS).per_frame["body_distance_m"].min()), 0.0)
     line = (joints[0, :, 0] - joints[1, :, 0]) * np.array([1.0, 0.0, 1.0])
     line /= np.maximum(np.linalg.norm(line, axis=-1, keepdims=True), 1e-9)
+    probe = joints.copy()
+    probe[1] += (gap + 0.05) * line[:, None]
+    touch = gap + 0.05 - measure(probe, FPS).metrics["separation_depth_max_m"]
     out = joints.copy()
-    out[1] += (gap + overlap_m) * line[:, None]
+    out[1] += (touch + overlap_m) * line[:, None]
     return out
 
 
@@ -90,6 +96,18 @@ def teleport(joints: np.ndarray, distance_m: float, rng: np.random.Generator) ->
     return out
 
 
+def shuffle(joints: np.ndarray, lift_m: float, rng: np.random.Generator) -> np.ndarray:
+    """Person 1's feet (ankle and toe joints) never rise more than ``lift_m`` above their stance
+    level (each joint's lowest height in the clip): the body travels as before on feet that barely
+    leave the floor (0: a glide)."""
+    out = joints.copy()
+    for joint in (7, 8, 10, 11):  # ankles, toes
+        height = out[0, :, joint, 1]
+        base = height.min()
+        out[0, :, joint, 1] = base + np.minimum(height - base, lift_m)
+    return out
+
+
 @dataclass(frozen=True)
 class Planter:
     plant: Callable[[np.ndarray, float, np.random.Generator], np.ndarray]
@@ -97,13 +115,15 @@ class Planter:
     sizes: tuple[float, ...]  # the middle one is the target size
     unit: str
     pairs_only: bool = False
+    needs: str | None = None  # a metric that must apply to the clip (not None), e.g. it travels
 
 
 PLANTERS: dict[str, Planter] = {
-    "hover": Planter(hover, "float", (0.02, 0.05, 0.10), "m"),
+    "hover": Planter(hover, "hover", (0.02, 0.05, 0.10), "m"),
     "slide": Planter(slide, "skate", (0.05, 0.10, 0.20), "m/s"),
     "stretch": Planter(stretch, "bone_drift", (0.01, 0.02, 0.03), "m"),
     "shift_into": Planter(shift_into, "penetration", (0.01, 0.02, 0.05), "m", pairs_only=True),
     "jitter": Planter(jitter, "jitter", (0.005, 0.01, 0.02), "m"),
-    "teleport": Planter(teleport, "jitter", (0.1, 0.3, 1.0), "m"),
+    "teleport": Planter(teleport, "teleport", (0.1, 0.3, 1.0), "m"),
+    "shuffle": Planter(shuffle, "glide", (0.04, 0.02, 0.0), "m", needs="swing_clearance_m"),
 }

@@ -8,11 +8,18 @@ ones below judge what the published ones only threshold:
   more than ``air_height_m`` (5 cm) above the floor: nothing touches it, even allowing for
   the floor of converted capture, which is known to a few centimetres (CMU 10_04 stands
   3-5 cm up for 0.5 s at a time). A run of airborne frames is a *flight*, and a flight is
-  *explained by gravity* when it is no longer than ``max_flight_s`` and the centre of mass,
-  from the last supported frame before it to the first after it, follows a parabola with
-  acceleration ``-g``: the root-mean-square residual of the least-squares fit
-  ``z = z0 + v0 t - g t^2 / 2`` stays within ``ballistic_residual_m``. Floating that gravity
-  cannot explain (a hover, a pose held in the air, a flight too long) is *unsupported*.
+  *explained by gravity* when it is no longer than ``max_flight_s`` and the centre of mass
+  follows a parabola with acceleration ``-g``: the root-mean-square residual of the
+  least-squares fit ``z = z0 + v0 t - g t^2 / 2`` stays within ``ballistic_residual_m`` (the COM
+  estimated from 22 joints and the capsule masses is good to about that). The fit is tried on
+  the flight with the last supported frame before it and the first after it, on the airborne
+  frames alone, and on those less one frame (at 30 fps; 33 ms at any rate) at either end: the
+  feet still push off or already land in the frames around the flight (a real 30 fps jump's
+  take-off frame is still accelerating upwards, and a fast walk's COM curves over the stance
+  foot), so gravity alone need not hold there. Each variant needs 3 frames, so a flight of 1-2
+  frames (a one-frame teleport) is judged with its supported neighbours. Floating that gravity
+  cannot explain (a hover, a pose held in the air, a slow fall, a teleport, a flight too long)
+  is *unsupported*.
 * **Load-bearing slip.** A foot bears weight in a frame when the person is not airborne and
   the foot's lowest point is within ``support_band_m`` of the person's lowest body point
   (both feet when both are planted; a swing foot is higher). A *stance* is a run of at least
@@ -115,19 +122,27 @@ class Flights:
     flights: list[list[dict]]  # per person: start, frames, max height, residual, explained
 
 
+def flight_residual(com_z: np.ndarray, start: int, stop: int, fps: float) -> float:
+    """The smallest ballistic residual (m) of the flight ``start:stop`` of COM heights ``(T,)`` over
+    the variants of the module docstring (with its supported neighbours, airborne frames alone,
+    less one frame at an end); 0 when no variant has 3 frames."""
+    trim = max(1, int(round(fps / 30.0)))
+    spans = [(max(start - 1, 0), min(stop + 1, len(com_z))), (start, stop), (start + trim, stop),
+             (start, stop - trim), (start + trim, stop - trim)]
+    residuals = [ballistic_residual(com_z[a:b], fps) for a, b in spans if b - a >= 3]
+    return min(residuals) if residuals else 0.0
+
+
 def flights(lowest: np.ndarray, com: np.ndarray, fps: float, params: GroundParams = GroundParams()) -> Flights:
     """Judge every flight of every person (see the module docstring)."""
     airborne = lowest > params.air_height_m
     unsupported = np.zeros_like(airborne)
-    frames_total = lowest.shape[1]
     found: list[list[dict]] = []
     for p in range(lowest.shape[0]):
         found.append([])
         for start, stop in _runs(airborne[p]):
             frames = stop - start
-            # From the last supported frame before the flight to the first after it.
-            first, last = max(start - 1, 0), min(stop + 1, frames_total)
-            residual = ballistic_residual(com[p, first:last, 2], fps) if last - first >= 3 else 0.0
+            residual = flight_residual(com[p, :, 2], start, stop, fps)
             explained = (frames + 1) / fps <= params.max_flight_s and residual <= params.ballistic_residual_m
             if not explained:
                 unsupported[p, start:stop] = True

@@ -24,7 +24,13 @@ axes, the minimum translation that parts that pair.
 * ``contact_frame_ratio`` / ``contact_events`` - frames where the persons are within
   ``contact_distance_m`` (2 cm, the geom margin) and the runs of such frames with the body pairs.
 * ``min_distance_m`` - smallest capsule-capsule distance between the persons over the clip
-  (per frame in ``per_frame``), from the same geometry (:mod:`.capsules`).
+  (per frame in ``per_frame``), from the same geometry (:mod:`.capsules`); ``per_frame`` also
+  has ``body_distance_m``, the same without the hands.
+
+Hands: a clip's joints end at the wrist, so where a hand points is unknown; :mod:`.hands` tries
+it in its range of motion. A hand's contact is judged on its natural poses (within 30 degrees of
+the forearm line), its penetration on the least deep pose in a 60-degree cone, fingers straight
+or curled: a hand resting on a shoulder is contact, a wrist inside the other body penetrates.
 
 Ground, after PhysDiff (Yuan et al., ICCV 2023), per person and frame, averaged:
 
@@ -44,6 +50,18 @@ Ground, after PhysDiff (Yuan et al., ICCV 2023), per person and frame, averaged:
   contact (a foot geom within ``contact_distance_m`` of the floor) equals the clip's contact
   channels (ankle or toe channel set); ``None`` without features.
 * ``jitter`` - mean joint acceleration magnitude (m/s^2).
+* ``jitter_relative`` - what the jitter flag judges (1/s): the median joint acceleration over
+  the median joint speed plus :data:`JITTER_SPEED_OFFSET_MPS` (0.5 m/s). Motion changes
+  direction a few times a second (real capture: 2-6 /s, runs and standing alike), white noise
+  on the positions at ``fps`` would give sqrt(3) fps; the absolute acceleration instead grows
+  with the activity (real runs have 3x a walk's) and the pure ratio with stillness (a standing
+  clip's capture noise). A few fast moves or one broken frame do not move a median.
+* ``pelvis_accel_max`` - the largest pelvis acceleration (m/s^2, second difference at the clip's
+  fps) over persons and frames: a teleport, a frame that jumps and comes back (real capture at
+  30 fps stays within about 3.5 g, landings included).
+* ``lowest_point_median_mm`` - per person the median over frames of the lowest body point's
+  height (mm), the largest over persons: a body that stands above the floor for most of the clip
+  (a hover), which short flights and a floor known to a few millimetres do not move.
 
 Two-person measures after PhysiGen (Lei et al. 2026), on the same capsules:
 
@@ -65,6 +83,10 @@ Judged by physics (:mod:`.ground`), the measures the flags use:
 * ``flights`` / ``stances`` - counts, with ``unexplained_flights`` and per-flight details in
   ``per_frame``.
 
+Gait (:mod:`.gait`): ``swing_clearance_m`` - the median toe-joint lift of the swings while the
+person travels (0 for a glide without a swing, ``None`` for a person who never travels; the
+smallest over persons), ``steps_per_m`` beside it. Less is worse (:data:`LOWER_IS_WORSE`).
+
 Flags: each artifact of :data:`ARTIFACTS` is judged on one metric against a threshold derived
 from real capture (``scripts/real_baseline.py``; shipped in ``intergen_phys/assets/real_baseline.json``).
 """
@@ -82,9 +104,10 @@ from scipy.ndimage import uniform_filter1d
 
 from intergen_phys.motion.layout import CONTACT
 from intergen_phys.motion.skeleton import TOES, bone_lengths, check_joints
-from intergen_phys.physics import ground
+from intergen_phys.physics import gait, ground
 from intergen_phys.physics.capsules import geom_capsules, min_pair_distance, separation_along
 from intergen_phys.physics.frame import to_zup
+from intergen_phys.physics.hands import HandContact, hand_contacts
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.scene import FOOT_SEGMENTS, PoseResult, Scene, run_poses
 
@@ -96,8 +119,23 @@ ARTIFACTS: dict[str, str] = {
     "float": "float_unsupported_mm",
     "skate": "skate_load_relative",
     "bone_drift": "bone_length_std_max_mm",
-    "jitter": "jitter",
+    "hover": "lowest_point_median_mm",
+    "jitter": "jitter_relative",
+    "teleport": "pelvis_accel_max",
+    "glide": "swing_clearance_m",
 }
+
+#: Flagged metrics where less is worse: the clip is flagged when the metric is *below* its
+#: threshold (a person that travels lifting its feet less than real capture ever does).
+LOWER_IS_WORSE = frozenset({"swing_clearance_m"})
+
+
+def beyond(metric: str, value: float | None, threshold: float) -> bool:
+    """Whether ``value`` of ``metric`` is on the artifact's side of ``threshold`` (``None``: the
+    metric does not apply, never flagged)."""
+    if value is None:
+        return False
+    return value < threshold if metric in LOWER_IS_WORSE else value > threshold
 
 BASELINE_FILE = "real_baseline.json"
 
@@ -131,6 +169,7 @@ class MetricParams:
     skate_speed_mps: float = 0.5
     skate_window: int = 5
     ground: ground.GroundParams = field(default_factory=ground.GroundParams)
+    gait: gait.GaitParams = field(default_factory=gait.GaitParams)
     thresholds: dict[str, float] = field(default_factory=shipped_thresholds)
 
 
@@ -139,6 +178,18 @@ class ClipMetrics:
     metrics: dict
     per_frame: dict = field(repr=False)
     flags: list[str] = field(default_factory=list)
+
+
+JITTER_SPEED_OFFSET_MPS = 0.5
+
+
+def jitter_relative(accel_norm: np.ndarray, joints: np.ndarray, fps: float) -> float:
+    """``jitter_relative`` (1/s) from joint acceleration magnitudes ``(P, T-2, 22)`` (m/s^2) and
+    joints ``(P, T, 22, 3)`` (m) at ``fps``."""
+    if joints.shape[1] < 3:
+        return 0.0
+    speed = np.linalg.norm(np.diff(joints, axis=1), axis=-1) * fps
+    return float(np.median(accel_norm) / (np.median(speed) + JITTER_SPEED_OFFSET_MPS))
 
 
 def skate_ratio(joints: np.ndarray, fps: float, params: MetricParams = MetricParams()) -> float:
@@ -185,14 +236,25 @@ class PersonContacts:
     near_pairs: list[set[str]]
 
 
-def person_contacts(scene: Scene, poses: PoseResult, params: MetricParams) -> PersonContacts:
-    """MuJoCo's contacts between a geom of one person and one of the other, per frame."""
+def person_contacts(scene: Scene, poses: PoseResult, hands: list[HandContact], params: MetricParams
+                    ) -> PersonContacts:
+    """MuJoCo's contacts between a geom of one person and one of the other, per frame, with the
+    hands judged by :mod:`.hands` (their distance as drawn, their depth in the least deep pose)."""
     frames, names = poses.body_xpos.shape[0], scene.geom_names
-    between = scene.between_persons(poses.contact_geom)
+    between = scene.between_bodies(poses.contact_geom)
     t, a, b = poses.contact_frame[between], poses.contact_geom[between, 0], poses.contact_geom[between, 1]
     dist = poses.contact_dist[between]
+    for hand in hands:
+        touching = np.flatnonzero(hand.distance < params.contact_distance_m)
+        t = np.concatenate([t, touching])
+        a = np.concatenate([a, np.full(len(touching), hand.hand)])
+        b = np.concatenate([b, hand.nearest[touching]])
+        # Within the contact distance, a hand that could rest on the body touches at depth 0.
+        dist = np.concatenate([dist, np.where(hand.depth[touching] > 0, -hand.depth[touching],
+                                              np.maximum(hand.distance[touching], 0.0))])
     depth = np.zeros(frames)
     np.maximum.at(depth, t, -dist)
+    depth += 0.0  # a hand resting at distance 0 gives -0.0
     close = dist < params.contact_distance_m
     near = np.zeros(frames, dtype=bool)
     near[t[close]] = True
@@ -208,11 +270,12 @@ def person_contacts(scene: Scene, poses: PoseResult, params: MetricParams) -> Pe
     return PersonContacts(depth, near, pair_depth, near_pairs)
 
 
-def summed_penetration(scene: Scene, poses: PoseResult) -> np.ndarray:
+def summed_penetration(scene: Scene, poses: PoseResult, hands: list[HandContact]) -> np.ndarray:
     """Per frame, the summed depth (m) of every penetrating person-person geom pair, each pair
-    at its deepest contact (MuJoCo can report two contacts for near-parallel capsules) ``(T,)``."""
+    at its deepest contact (MuJoCo can report two contacts for near-parallel capsules), a hand
+    against a body or a hand counted as one pair at its :mod:`.hands` depth ``(T,)``."""
     frames = poses.body_xpos.shape[0]
-    between = scene.between_persons(poses.contact_geom) & (poses.contact_dist < 0)
+    between = scene.between_bodies(poses.contact_geom) & (poses.contact_dist < 0)
     t = poses.contact_frame[between]
     pair = np.sort(poses.contact_geom[between], axis=1)
     key = (t * scene.model.ngeom + pair[:, 0]) * scene.model.ngeom + pair[:, 1]
@@ -223,16 +286,19 @@ def summed_penetration(scene: Scene, poses: PoseResult) -> np.ndarray:
     out = np.zeros(frames)
     for f, d in deepest.values():
         out[f] += d
+    for hand in hands:
+        out += hand.depth
     return out
 
 
 def separation_depths(scene: Scene, poses: PoseResult, pelvis: np.ndarray) -> np.ndarray:
     """Per frame, how far person B must move away from A along the horizontal line between
     their pelvises (``pelvis`` ``(2, T, 3)``, Z-up) for every penetrating pair to come apart
-    (m, ``(T,)``; :func:`.capsules.separation_along`)."""
+    (m, ``(T,)``; :func:`.capsules.separation_along`). Hands are left out: they bend out of the
+    way (:mod:`.hands`), so an arm's overlap counts from the wrist up."""
     frames = poses.body_xpos.shape[0]
     out = np.zeros(frames)
-    between = scene.between_persons(poses.contact_geom) & (poses.contact_dist < 0)
+    between = scene.between_bodies(poses.contact_geom) & (poses.contact_dist < 0)
     if not between.any():
         return out
     t = poses.contact_frame[between]
@@ -256,22 +322,28 @@ def separation_depths(scene: Scene, poses: PoseResult, pelvis: np.ndarray) -> np
     return out
 
 
-def min_distances(scene: Scene, poses: PoseResult) -> np.ndarray:
-    """Smallest capsule-capsule distance (m) between the two persons per frame ``(T,)``.
+def min_distances(scene: Scene, poses: PoseResult, hands: list[HandContact]) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest distance (m) between the two persons per frame ``(T,)``, negative inside, and the
+    same with the hands left out (the bodies from the wrists up).
 
     Within the margin MuJoCo's contacts already give the exact closest distance; the other
-    frames are measured on the same capsules (:func:`.capsules.min_pair_distance`).
+    frames are measured on the same capsules (:func:`.capsules.min_pair_distance`). A hand's is
+    its :mod:`.hands` distance where that is clear, else minus its depth.
     """
     frames = poses.body_xpos.shape[0]
     min_dist = np.full(frames, np.inf)
-    between = scene.between_persons(poses.contact_geom)
+    between = scene.between_bodies(poses.contact_geom)
     np.minimum.at(min_dist, poses.contact_frame[between], poses.contact_dist[between])
     far = np.flatnonzero(~np.isfinite(min_dist))
     if far.size:
         caps = [geom_capsules(scene.model, poses.geom_xpos[far], poses.geom_xmat[far],
-                              np.flatnonzero(scene.geom_person == p)) for p in range(2)]
+                              np.setdiff1d(np.flatnonzero(scene.geom_person == p), scene.hand_geoms))
+                for p in range(2)]
         min_dist[far] = min_pair_distance(caps[0], caps[1])
-    return min_dist
+    with_hands = min_dist
+    for hand in hands:
+        with_hands = np.minimum(with_hands, np.where(hand.depth > 0, -hand.depth, np.maximum(hand.distance, 0.0)))
+    return with_hands, min_dist
 
 
 def floor_foot_contact(scene: Scene, poses: PoseResult, params: MetricParams) -> np.ndarray:
@@ -327,11 +399,12 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     scene = scene_for(joints, margin=params.contact_distance_m)
     poses = run_poses(scene, retarget(scene, joints))
 
-    contacts = person_contacts(scene, poses, params)
+    hands = hand_contacts(scene, poses) if persons == 2 else []
+    contacts = person_contacts(scene, poses, hands, params)
     depth, penetrating = contacts.depth, contacts.depth > 0
-    summed = summed_penetration(scene, poses)
+    summed = summed_penetration(scene, poses, hands)
     separation = separation_depths(scene, poses, to_zup(joints[:, :, 0])) if persons == 2 else np.zeros(frames)
-    min_dist = min_distances(scene, poses) if persons == 2 else np.full(frames, np.inf)
+    min_dist, body_dist = min_distances(scene, poses, hands) if persons == 2 else (np.full(frames, np.inf),) * 2
     lowest = ground.lowest_points(scene, poses)  # (P, T)
     penetrate = np.clip(-lowest, 0, None)
     floating = np.where(lowest > params.float_tolerance_m, lowest, 0.0)
@@ -342,8 +415,11 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     stances = ground.stances(scene, poses, to_zup(joints[:, :, 0])[..., :2], lowest, fps, params.ground)
     slip_mps, slip_relative = _worst_foot(stances.stances)
     bone_std = bone_lengths(joints).std(axis=1)  # (P, 21)
+    steps = gait.gait(joints, fps, params.gait)
+    steps_per_m = [v for v in steps.steps_per_m if v is not None]
 
-    accel = (joints[:, 2:] - 2 * joints[:, 1:-1] + joints[:, :-2]) * fps**2 if frames > 2 else np.zeros((1, 1, 1, 3))
+    accel = (joints[:, 2:] - 2 * joints[:, 1:-1] + joints[:, :-2]) * fps**2 if frames > 2 else np.zeros((1, 1, 22, 3))
+    accel_norm = np.linalg.norm(accel, axis=-1)  # (P, T-2, 22)
     m = {
         "frames": frames, "fps": fps, "persons": persons,
         "penetration_max_m": float(depth.max()),
@@ -369,15 +445,22 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
         "foot_contact_agreement": agreement,
         "bone_length_std_max_mm": float(bone_std.max() * 1000),
         "bone_length_std_mean_mm": float(bone_std.mean() * 1000),
-        "jitter": float(np.linalg.norm(accel, axis=-1).mean()),
+        "jitter": float(accel_norm.mean()),
+        "jitter_relative": jitter_relative(accel_norm, joints, fps),
+        "pelvis_accel_max": float(accel_norm[..., 0].max()),
+        "lowest_point_median_mm": float(np.median(lowest, axis=1).max() * 1000),
+        "swing_clearance_m": gait.clip_clearance(steps),
+        "steps_per_m": min(steps_per_m) if steps_per_m else None,
     }
     m["phys_err_mm"] = m["ground_penetrate_mm"] + m["float_mm"] + m["skate_mm"]
     per_frame = {"penetration_depth_m": depth, "separation_depth_m": separation, "penetration_sum_m": summed,
                  "contact": contacts.near,
-                 "min_distance_m": min_dist, "lowest_point_m": lowest, "foot_heights_m": feet[..., 2],
+                 "min_distance_m": min_dist, "body_distance_m": body_dist, "lowest_point_m": lowest,
+                 "foot_heights_m": feet[..., 2],
                  "skate_m": skate_frame, "physics_foot_contact": physics_contact,
                  "airborne": flights.airborne, "unsupported": flights.unsupported, "bearing": stances.bearing,
-                 "flights": flights.flights, "stances": stances.stances}
+                 "flights": flights.flights, "stances": stances.stances, "travelling": np.stack(steps.travelling),
+                 "swings": steps.swings}
     return ClipMetrics(m, per_frame, flags(m, params))
 
 
@@ -385,7 +468,7 @@ def flags(metrics: dict, params: MetricParams | None = None) -> list[str]:
     """Artifact flags of one clip's metrics (the audit's artifact rates count them)."""
     thresholds = (MetricParams() if params is None else params).thresholds
     return [name for name, metric in ARTIFACTS.items()
-            if metric in thresholds and metrics.get(metric) is not None and metrics[metric] > thresholds[metric]]
+            if metric in thresholds and beyond(metric, metrics.get(metric), thresholds[metric])]
 
 
 def params_dict(params: MetricParams) -> dict:

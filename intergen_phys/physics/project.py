@@ -97,10 +97,11 @@ def _evaluate(joints: np.ndarray, scene: Scene) -> PoseResult:
 
 def _deepest_between(scene: Scene, poses: PoseResult, frames: int):
     """Per frame: depth (m, 0 if none), unit normal (Z-up, from person 0 to person 1) and the
-    geoms of the deepest pair ``(T, 2)`` (person 0's, person 1's; -1 where none)."""
+    geoms of the deepest pair ``(T, 2)`` (person 0's, person 1's; -1 where none). Hands are left
+    to bend as the audit lets them (:mod:`.hands`): only their forearms are pushed apart."""
     gp = scene.geom_person
     g1, g2 = poses.contact_geom[:, 0], poses.contact_geom[:, 1]
-    between = scene.between_persons(poses.contact_geom) & (poses.contact_dist < 0)
+    between = scene.between_bodies(poses.contact_geom) & (poses.contact_dist < 0)
     depth = np.zeros(frames)
     normal = np.zeros((frames, 3))
     pair = -np.ones((frames, 2), dtype=int)

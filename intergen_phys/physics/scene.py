@@ -9,7 +9,11 @@ own frame-to-frame bone-length changes.
 
 Geometry (``SEGMENTS``): capsules along the bones with anthropometric radii, a heel-to-toe
 capsule per foot whose underside is the sole, a capsule per hand beyond the wrist, a sphere for the head. Masses
-follow from MuJoCo's default density (1000 kg/m^3). Sizes scale with the person's leg length.
+follow from MuJoCo's default density (1000 kg/m^3). Sizes scale with the person's leg length (the
+part every rig places alike; :func:`_shape_scale` says why not each part's own bone). The hand
+continues the forearm to the fingertips, :func:`hand_length` (0.108 of stature, stature from the
+leg; Drillis & Contini's segment fractions in Winter, *Biomechanics and Motor Control of Human
+Movement*, 4th ed., Fig. 4.1); where it points is not in the clip, which :mod:`.hands` allows for.
 The sole is level with the toe joint: clips follow the InterHuman floor rule (the lowest joint
 at y = 0), so a planted toe joint marks the floor.
 
@@ -76,10 +80,12 @@ SEGMENTS: tuple = (
     ("L_hand", 20, (20, (0, 0, 0)), (20, "hand"), 0.03),
     ("R_hand", 21, (21, (0, 0, 0)), (21, "hand"), 0.03),
 )
-HAND_LENGTH_M = 0.15  # + the 3 cm radius: 18 cm wrist to fingertip, an adult hand
+HAND_PER_LEG = 0.108 / 0.491  # hand over hip-to-ankle length, both fractions of stature (Drillis & Contini)
 HEEL_BACK_M = 0.05
 TOE_FORWARD_M = 0.02
 FOOT_SEGMENTS = ("L_foot", "R_foot")
+HAND_SEGMENTS = ("L_hand", "R_hand")
+
 _LEG = [i for i, (p, c) in enumerate(BONES) if c in (1, 4, 7)]  # hip offset, thigh, shin
 
 
@@ -89,9 +95,20 @@ def clip_bone_lengths(joints: np.ndarray) -> np.ndarray:
 
 
 def _shape_scale(offsets: np.ndarray) -> float:
-    """Leg length relative to the reference skeleton, clamped to [0.7, 1.3]."""
+    """Leg length relative to the reference skeleton, clamped to [0.7, 1.3]: the person's size.
+
+    The leg, not each part's own bone: rigs place the spine, collar and elbow joints differently
+    (CMU's pelvis-to-neck is 0.7 of SMPL's and its forearm 0.8, Bandai's shoulder width 0.7, for
+    people of ordinary build), so sizing parts by their own bones would shrink real torsos by 30 %.
+    """
     rest = np.linalg.norm(REST_OFFSETS[[1, 4, 7]], axis=-1).sum()
     return float(np.clip(np.linalg.norm(offsets[[1, 4, 7]], axis=-1).sum() / rest, 0.7, 1.3))
+
+
+def hand_length(offsets: np.ndarray) -> float:
+    """Wrist to fingertip (m) of a person with rest offsets ``(22, 3)``: 0.108 of stature, stature
+    from the hip-to-ankle length (0.491 of stature; Drillis & Contini)."""
+    return float(HAND_PER_LEG * np.linalg.norm(offsets[[4, 7]], axis=-1).sum())
 
 
 def segment_points(offsets: np.ndarray) -> dict[str, tuple[int, np.ndarray, np.ndarray, float]]:
@@ -106,9 +123,9 @@ def segment_points(offsets: np.ndarray) -> dict[str, tuple[int, np.ndarray, np.n
             a = pos[ja] + np.array([0.0, pos[toe, 1] - pos[ja, 1] + r, -s * HEEL_BACK_M])
         else:
             a = pos[ja] + s * np.asarray(oa, dtype=float)
-        if ob == "hand":
+        if ob == "hand":  # the capsule's tip plus its radius: the fingertips
             forearm = pos[jb] - pos[PARENTS[jb]]
-            b = pos[jb] + s * HAND_LENGTH_M * forearm / np.linalg.norm(forearm)
+            b = pos[jb] + (hand_length(offsets) - r) * forearm / np.linalg.norm(forearm)
         elif ob == "toe":
             b = pos[jb] + np.array([0.0, r, s * TOE_FORWARD_M])
         else:
@@ -214,6 +231,16 @@ class Scene:
         """Which contacts ``(N, 2)`` geom pairs join a geom of one person to one of the other."""
         a, b = self.geom_person[geom_pairs[:, 0]], self.geom_person[geom_pairs[:, 1]]
         return (a >= 0) & (b >= 0) & (a != b)
+
+    def between_bodies(self, geom_pairs: np.ndarray) -> np.ndarray:
+        """As :meth:`between_persons`, without the pairs that involve a hand (whose pose the clip
+        does not hold: :mod:`.hands` judges those)."""
+        hand = np.isin(geom_pairs, self.hand_geoms).any(axis=1)
+        return self.between_persons(geom_pairs) & ~hand
+
+    @property
+    def hand_geoms(self) -> np.ndarray:
+        return np.concatenate([self.geom_ids(p, HAND_SEGMENTS) for p in range(self.persons)])
 
     def geom_ids(self, person: int, segments: tuple[str, ...]) -> np.ndarray:
         return np.array([self.geom_names.index(f"{PREFIXES[person]}{s}") for s in segments])
