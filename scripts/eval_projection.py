@@ -19,6 +19,7 @@ import numpy as np
 
 from intergen_phys.audit import audit_clip
 from intergen_phys.fileio import atomic_write_text
+from intergen_phys.physics.metrics import ARTIFACTS
 from intergen_phys.physics.project import STRENGTHS, ProjectionParams, project
 from intergen_phys.sampling.projection import Projection
 from intergen_phys.sampling.sampler import Sampler
@@ -34,14 +35,14 @@ PROMPTS = [
     "two people walk toward each other and stop face to face",
 ]
 SEEDS = 4
-# (schedule, strength): plain, the default, two other schedules, and the default schedule
-# with the simulation-based strength.
+# (schedule, strength): plain, the default, two other schedules, the default schedule with the
+# simulation-based strength, and the rigid constrained solve at the default schedule and at the last step.
 RUNS = [("none", "kinematic"), ("end4", "kinematic"), ("end8", "kinematic"), ("every10", "kinematic"),
-        ("end4", "simulation")]
+        ("end4", "simulation"), ("end4", "rigid"), ("end1", "rigid")]
 METRICS = ["penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "skate_ratio", "float_mm",
            "ground_penetrate_mm", "skate_mm", "float_unsupported_mm", "skate_load_relative", "bone_length_std_max_mm"]
-#: Flags whose rates stand beside real capture's (the calibrated audit).
-RATES = ["penetration", "ground_penetration", "float", "skate", "bone_drift", "jitter"]
+#: Flags whose rates stand beside real capture's (the calibrated audit): all of them.
+RATES = list(ARTIFACTS)
 CAPTURED = [["pairs/18_01.bvh", "pairs/19_01.bvh"], ["single/07_01.bvh"], ["single/12_02.bvh"],
             ["single/09_02.bvh"], ["single/13_11.bvh"]]
 
@@ -71,6 +72,9 @@ def main() -> None:
         displacement = [np.mean([s["mean_displacement_m"] for s in c.meta["projection"]["steps"]])
                         for c in clips if "projection" in c.meta]
         row["mean_displacement_m"] = float(np.mean(displacement)) if displacement else 0.0
+        # Feet that pop: the fastest frame-to-frame foot joint (ankle, toe) speed, m/s.
+        row["foot_speed_max_mps"] = float(max(np.linalg.norm(np.diff(c.joints[:, :, [7, 8, 10, 11]], axis=1),
+                                                             axis=-1).max() * c.fps for c in clips))
         row["seconds"] = seconds
         row["clips"] = len(clips)
         if strength == "simulation":
@@ -105,13 +109,16 @@ def main() -> None:
     real_rates = {a: len(real["real_clips_flagged"].get(a, [])) / real["clips"] for a in RATES}
     lines = [f"Demo checkpoint, {len(PROMPTS)} prompts x {SEEDS} seeds = {len(PROMPTS) * SEEDS} clips of "
              f"{args.frames} frames per row (scripts/eval_projection.py, one run).", "",
-             "| schedule | " + " | ".join(METRICS) + " | mean displacement (m) | wall time vs plain |",
-             "|---" * (len(METRICS) + 3) + "|"]
+             "| schedule | " + " | ".join(METRICS) + " | max foot speed (m/s) | mean displacement (m) "
+             "| wall time vs plain |",
+             "|---" * (len(METRICS) + 4) + "|"]
     for name, row in rows.items():
         lines.append(f"| {name} | " + " | ".join(f"{row[k]:.4f}" for k in METRICS)
-                     + f" | {row['mean_displacement_m']:.4f} | {row['wall_time_vs_plain']:.2f}x |")
+                     + f" | {row['foot_speed_max_mps']:.2f} | {row['mean_displacement_m']:.4f} "
+                       f"| {row['wall_time_vs_plain']:.2f}x |")
     lines.append(f"| real capture (CMU, {real['clips']} clips) | "
-                 + " | ".join("-" if real_row[k] is None else f"{real_row[k]:.4f}" for k in METRICS) + " | - | - |")
+                 + " | ".join("-" if real_row[k] is None else f"{real_row[k]:.4f}" for k in METRICS)
+                 + " | - | - | - |")
     lines += ["", "Fraction of clips flagged by the calibrated audit (thresholds from real capture):", "",
               "| schedule | " + " | ".join(RATES) + " |", "|---" * (len(RATES) + 1) + "|"]
     for name, row in rows.items():
@@ -119,7 +126,7 @@ def main() -> None:
     lines.append(f"| real capture (CMU, {real['clips']} clips) | "
                  + " | ".join(f"{real_rates[a]:.2f}" for a in RATES) + " |")
     if captured:
-        lines += ["", "Captured CMU clips through the projection (both strengths):", "",
+        lines += ["", "Captured CMU clips through the projection (every strength):", "",
                   "| clip | strength | mean displacement (m) | max bone-length change (m) | "
                   "penetration before -> after (m) | seconds |", "|---|---|---|---|---|---|"]
         for name, by_strength in captured.items():

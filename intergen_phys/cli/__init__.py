@@ -11,7 +11,7 @@ import argparse
 import os
 import sys
 
-from intergen_phys.cli import audit, convert, data, demo, evaluate, sample, train, view
+from intergen_phys.cli import audit, convert, data, demo, evaluate, project, sample, train, view
 from intergen_phys.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_GATE,
@@ -25,7 +25,7 @@ from intergen_phys.errors import IntergenPhysError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_GATE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_PARTIAL", "build_parser", "main"]
 
-SUBCOMMANDS = (convert, data, sample, train, audit, view, demo, evaluate)
+SUBCOMMANDS = (convert, data, sample, train, audit, project, view, demo, evaluate)
 
 THREADS_HELP = ("compute threads (PyTorch, OpenMP, BLAS); default: $OMP_NUM_THREADS when set, else the cores "
                 "this process may use ({cores} here), never more. On a machine shared with other jobs give each "

@@ -55,8 +55,9 @@ def add_projection_options(p: argparse.ArgumentParser, default_schedule: str) ->
                    help="physics projection schedule: none (the model's plain output), endK (e.g. end4), everyN, "
                         f"steps:A,B (default {default_schedule})")
     p.add_argument("--strength", choices=STRENGTHS, default=None,
-                   help="projection strength: kinematic (default, fast) or simulation (PD-tracking humanoids "
-                        "in MuJoCo physics, slower); needs a projection schedule")
+                   help="projection strength: kinematic (default, fast), simulation (PD-tracking humanoids "
+                        "in MuJoCo physics, slower) or rigid (one constrained solve per frame on the rigid "
+                        "humanoids: bones keep their lengths, planted feet stay); needs a projection schedule")
     p.set_defaults(default_schedule=default_schedule)
 
 

@@ -107,7 +107,14 @@ def controls_from_args(args: argparse.Namespace):
 def sample(args: argparse.Namespace) -> int:
     import torch
 
-    from intergen_phys.sampling.sampler import Sampler, read_prompts_file, read_timeline, timeline_text
+    from intergen_phys.sampling.sampler import (
+        Sampler,
+        check_timeline,
+        read_prompts_file,
+        read_timeline,
+        timeline_text,
+    )
+    from intergen_phys.text.base import check_prompts
 
     prompts = list(args.prompts)
     if args.batch_file:
@@ -126,6 +133,7 @@ def sample(args: argparse.Namespace) -> int:
     if single_file and len(prompts) > 1:
         raise IntergenPhysError(f"{len(prompts)} prompts need a folder for --out, not a .npz file", out)
     texts = [timeline_text(timeline)] if timeline else prompts
+    check_prompts(texts if not timeline else [t for _, _, t in timeline])  # before the model loads
     paths = output_paths(out, texts)
     refuse_existing(paths, args.force)
     check_sampling_arguments(args)
@@ -143,6 +151,11 @@ def sample(args: argparse.Namespace) -> int:
     if frames is None:
         frames = len(controls.held.joints) if controls.held is not None else (
             timeline[-1][1] if timeline else sampler.window)
+    # Every control and the timeline checked against the clip's length before the estimate (which
+    # times a network call) and the long work.
+    controls.check(frames)
+    if timeline:
+        check_timeline(timeline, frames)
     # Timing one network call is only worth it where the loops make many (a 50-step clip and up).
     many = len(texts) * args.steps >= ESTIMATE_FROM_CALLS or frames > sampler.window
     estimate = sampler.estimate_seconds(len(texts), frames, args.steps, args.batch_size, args.window,

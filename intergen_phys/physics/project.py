@@ -37,6 +37,14 @@
   divergence, that clip gets the kinematic projection instead and the diagnostics say so
   (``"method": "kinematic", "simulation_unstable": true``).
 
+* The rigid projection (``strength="rigid"``, :mod:`.rigid`): one constrained solve per frame
+  over both humanoids (mink differential IK with the daqp QP solver, warm-started from the
+  previous frame): track the clip's joints, keep planted toes planted (contacts from geometry
+  and the labels), no floor or person-person penetration beyond the tolerances (collision
+  avoidance limits; touching allowed), bounded joint speeds, a held person frozen. The
+  output is the scene's rigid bodies: one set of bone lengths per person (the clip's medians,
+  or ``rest_lengths``).
+
 Deterministic: no randomness anywhere; time is bounded by ``iterations``.
 """
 
@@ -53,16 +61,19 @@ from intergen_phys.motion.skeleton import ANKLES, FPS, HIPS, KNEES, TOES, bone_l
 from intergen_phys.physics.frame import to_yup
 from intergen_phys.physics.ground import lowest_points
 from intergen_phys.physics.retarget import retarget, scene_for
-from intergen_phys.physics.scene import PoseResult, Scene, run_poses
+from intergen_phys.physics.rigid import RigidParams
+from intergen_phys.physics.rigid import solve as rigid_solve
+from intergen_phys.physics.scene import PoseResult, Scene, build_scene, run_poses
 from intergen_phys.physics.track import TrackingParams, track
 
-STRENGTHS = ("kinematic", "simulation")
+STRENGTHS = ("kinematic", "simulation", "rigid")
 
 
 @dataclass(frozen=True)
 class ProjectionParams:
-    strength: str = "kinematic"  # or "simulation" (see the module docstring)
+    strength: str = "kinematic"  # or "simulation" or "rigid" (see the module docstring)
     tracking: TrackingParams = TrackingParams()  # the simulation's controller
+    rigid: RigidParams = RigidParams()  # the rigid solve's costs and limits
     iterations: int = 2
     penetration_tolerance_m: float = 0.005
     separation_slack_m: float = 0.002
@@ -375,12 +386,15 @@ def _pin_feet(joints: np.ndarray, contact: np.ndarray, params: ProjectionParams,
 # ------------------------------------------------------------------ entry point
 
 def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = ProjectionParams(),
-            contacts: np.ndarray | None = None, movable: tuple[bool, ...] | None = None) -> ProjectionResult:
+            contacts: np.ndarray | None = None, movable: tuple[bool, ...] | None = None,
+            rest_lengths: np.ndarray | None = None) -> ProjectionResult:
     """Project ``joints`` (P, T, 22, 3) (m, Y-up) toward plausibility; see the module docstring.
 
     ``contacts`` (P, T, 2) optionally gives the toe contacts (e.g. the clip's own labels).
     ``movable`` (one flag per person, default all) keeps the others exactly as they are: a
     held partner in reaction generation; penetration is then resolved by the movable person.
+    ``rest_lengths`` (P, 21) bone lengths (m, ``BONES`` order) size the rigid projection's
+    bodies instead of the clip's median lengths (the rigid strength only).
     """
     joints = check_joints(joints)
     movable = tuple(True for _ in range(joints.shape[0])) if movable is None else tuple(bool(m) for m in movable)
@@ -390,11 +404,26 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         raise IntergenPhysError("movable: at least one person must be movable")
     if params.strength not in STRENGTHS:
         raise IntergenPhysError(f"unknown projection strength {params.strength!r}; use {' or '.join(STRENGTHS)}")
+    if rest_lengths is not None:
+        if params.strength != "rigid":
+            raise IntergenPhysError("rest_lengths: only the rigid strength keeps a given skeleton")
+        rest_lengths = np.asarray(rest_lengths, dtype=np.float64)
+        if rest_lengths.shape != (joints.shape[0], 21) or not np.isfinite(rest_lengths).all() \
+                or (rest_lengths <= 0).any():
+            raise IntergenPhysError(f"rest_lengths: expected positive finite (persons, 21) = ({joints.shape[0]}, 21) "
+                                    f"bone lengths, got shape {rest_lengths.shape}")
     began = time.perf_counter()
-    scene = scene_for(joints)
+    scene = scene_for(joints) if rest_lengths is None else build_scene(rest_lengths, persons=joints.shape[0])
     before = _diagnose(joints, fps, params, scene, contacts)
     method, unstable = params.strength, False
-    if params.strength == "simulation":
+    if params.strength == "rigid":
+        # Planted: low and slow (a sliding foot that keeps pace with a swing is swinging: pinning
+        # it would hold the body back; the constraint solve keeps the planted ones from sliding).
+        contact = toe_contacts(joints, fps, params)
+        if contacts is not None:
+            contact |= np.asarray(contacts, dtype=bool)
+        out = rigid_solve(scene, joints, fps, contact, movable, params.rigid).joints
+    elif params.strength == "simulation":
         out = _kinematic(joints, fps, params, scene, contacts, movable, separate=False, iterations=1)
         tracked = track(out, fps, params.tracking, movable=movable)
         if tracked.unstable:
@@ -416,6 +445,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         "skate_before_mm": before["skate_mm"], "skate_after_mm": after["skate_mm"],
         "mean_displacement_m": float(np.linalg.norm(out - joints, axis=-1).mean()),
         "max_bone_change_m": float(np.abs(bone_lengths(out) - bone_lengths(joints)).max()),
+        "bone_length_std_max_mm": float(bone_lengths(out).std(axis=1).max() * 1000),
         "seconds": round(time.perf_counter() - began, 4),
     }
     return ProjectionResult(out, diagnostics)

@@ -1,0 +1,121 @@
+"""``intergen-phys project``: the physics projection applied to finished clips (another model's
+outputs, converted captures), each written with its diagnostics in ``meta["projection"]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from intergen_phys.cli.common import (
+    EXIT_OK,
+    EXIT_PARTIAL,
+    add_force_option,
+    check_output_folder,
+    load_clip_arg,
+    refuse_existing,
+    wrote,
+)
+from intergen_phys.errors import IntergenPhysError
+
+DEFAULT_STRENGTH = "rigid"
+
+
+def register(sub) -> None:
+    from intergen_phys.physics.project import STRENGTHS
+
+    p = sub.add_parser("project", help="project finished clips toward physical plausibility (rigid bones, planted "
+                                       "feet, no penetration)")
+    p.add_argument("inputs", nargs="+", metavar="CLIP_OR_DIR",
+                   help="clips (.npz), folders of clips or BVH files, BVH pairs, InterHuman files (as audit "
+                        "reads them)")
+    p.add_argument("--out", required=True, help="folder for the projected clips (NAME.npz, as the inputs are named)")
+    p.add_argument("--strength", choices=STRENGTHS, default=DEFAULT_STRENGTH,
+                   help="rigid (default: one constrained solve per frame on the rigid humanoids), kinematic "
+                        "or simulation (the earlier passes, kept as baselines)")
+    p.add_argument("--hold", type=int, choices=[1, 2], help="keep this person exactly as it is (a captured partner)")
+    p.add_argument("--rest", metavar="CLIP",
+                   help="a clip of the same persons whose median bone lengths size the rigid bodies (default: "
+                        "each input's own medians; rigid strength only)")
+    p.add_argument("--no-labels", action="store_true",
+                   help="ignore the clips' foot-contact labels (features); plant feet from geometry alone")
+    add_force_option(p)
+    p.set_defaults(func=run)
+
+
+def _rest_lengths(path: str | None, strength: str) -> np.ndarray | None:
+    if path is None:
+        return None
+    if strength != "rigid":
+        raise IntergenPhysError("--rest: only the rigid strength keeps a given skeleton")
+    from intergen_phys.physics.scene import clip_bone_lengths
+
+    return clip_bone_lengths(load_clip_arg(path).joints.astype(np.float64))
+
+
+def _contacts(clip, use_labels: bool) -> np.ndarray | None:
+    """The clip's toe contact labels ``(P, T, 2)`` (ankle or toe channel set), when it has features."""
+    if not use_labels or clip.features is None:
+        return None
+    from intergen_phys.motion.layout import CONTACT
+
+    channels = np.asarray(clip.features)[..., CONTACT] > 0.5  # L_ankle, L_foot, R_ankle, R_foot
+    return np.stack([channels[..., 0] | channels[..., 1], channels[..., 2] | channels[..., 3]], -1)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from intergen_phys.audit.items import collect_items, unique_names
+    from intergen_phys.formats.clip import Clip
+    from intergen_phys.physics.project import ProjectionParams, project
+
+    out = check_output_folder(args.out)
+    items, bad = collect_items(args.inputs)
+    items = unique_names(items)
+    if not items:
+        reasons = "; ".join(f"{k}: {v}" for k, v in bad.items()) or "no inputs"
+        raise IntergenPhysError(f"nothing to project ({reasons})")
+    targets = {item.name: out / f"{item.name}.npz" for item in items}
+    refuse_existing(targets.values(), args.force)
+    rest = _rest_lengths(args.rest, args.strength)
+    params = ProjectionParams(strength=args.strength)
+    done = 0
+    for item in tqdm(items, desc="projecting", unit="clip"):
+        try:
+            clip = item.load()
+            persons = clip.joints.shape[0]
+            if args.hold and args.hold > persons:
+                raise IntergenPhysError(f"--hold {args.hold}: the clip has {persons} person(s)")
+            if rest is not None and rest.shape[0] != persons:
+                raise IntergenPhysError(f"--rest holds {rest.shape[0]} person(s), the clip {persons}")
+            movable = tuple(p + 1 != args.hold for p in range(persons))
+            if not any(movable):
+                raise IntergenPhysError("--hold leaves nobody to move in a one-person clip")
+            result = project(clip.joints.astype(np.float64), clip.fps, params,
+                             contacts=_contacts(clip, not args.no_labels), movable=movable, rest_lengths=rest)
+        except IntergenPhysError as err:
+            bad[item.name] = str(err)
+            continue
+        meta = {**clip.meta, "projection": {"strength": args.strength, "source": list(item.paths),
+                                            **({"held_person": args.hold} if args.hold else {}),
+                                            **result.diagnostics}}
+        # The features were the model's encoding of the old joints: they no longer match.
+        projected = Clip(joints=result.joints.astype(np.float32), fps=clip.fps, text=clip.text, meta=meta)
+        targets[item.name].parent.mkdir(parents=True, exist_ok=True)
+        d = result.diagnostics
+        wrote(projected.save(targets[item.name]),
+              f"penetration {d['penetration_before_m'] * 100:.1f} -> {d['penetration_after_m'] * 100:.1f} cm, "
+              f"ground {d['ground_before_mm']:.1f} -> {d['ground_after_mm']:.1f} mm, skate {d['skate_before_mm']:.1f} "
+              f"-> {d['skate_after_mm']:.1f} mm, bone-length std {d['bone_length_std_max_mm']:.2g} mm")
+        done += 1
+    for name, reason in bad.items():
+        print(f"bad item {name}: {reason}", file=sys.stderr)
+    if bad:
+        print(f"projected {done} of {done + len(bad)} item(s); {len(bad)} bad", file=sys.stderr)
+        return EXIT_PARTIAL
+    return EXIT_OK
+
+
+__all__ = ["DEFAULT_STRENGTH", "register", "run"]

@@ -1,0 +1,322 @@
+"""The rigid projection: one constrained solve per frame over both MuJoCo humanoids (mink).
+
+The bodies are the scene's (:mod:`.scene`, sized by each person's median bone lengths, or by
+the rest lengths a caller gives), so every projected frame has one set of bone lengths per
+person: bone-length std 0 up to float error. Per frame, warm-started from the previous frame's
+solution, differential inverse kinematics (mink, the ``daqp`` QP solver) moves both persons'
+roots and joint angles to
+
+* **track** the clip's joints (a position task per SMPL joint body, ``track_cost``), with a
+  small posture task toward the frame's retargeted angles (``posture_cost``: the joint twist
+  positions cannot see);
+* **keep planted feet planted**: where a toe is in contact (from geometry: low and slow, or
+  on the floor and sliding; and the clip's labels when given; gaps of ``contact_gap_frames``
+  closed), its body is held over the floor where the solved toe was when the contact began
+  (``planted_cost``);
+  released, its target returns to the clip's toe at most ``catch_up_mps`` faster than that toe
+  moves, so a foot leaving a pin does not snap;
+
+subject to (mink limits):
+
+* no floor penetration beyond ``floor_tolerance_m``, no person-person penetration beyond
+  ``penetration_tolerance_m`` (collision avoidance between the persons' capsules; touching is
+  allowed; hands are left to bend as the audit lets them, :mod:`.hands`);
+* joint angular speeds bounded by ``max_joint_speed_rad_s`` (the root's translation by the
+  tracking itself), so the solve cannot make a joint jump between frames;
+* a held person (not ``movable``) frozen exactly where the clip has it (a DOF-freezing
+  equality constraint), so the other resolves every contact.
+
+Deterministic: the QP is solved to the same answer from the same warm start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mink
+import mujoco
+import numpy as np
+from mink.limits.collision_avoidance_limit import compute_contact_normal_jacobian
+from mink.limits.limit import Constraint
+
+from intergen_phys.motion.skeleton import ANKLES, JOINT_NAMES, NUM_JOINTS, TOES, WRISTS
+from intergen_phys.physics.frame import to_yup, to_zup
+from intergen_phys.physics.retarget import retarget
+from intergen_phys.physics.scene import HAND_SEGMENTS, PREFIXES, Scene
+
+HEAD = 15
+LEAVES = (*TOES, HEAD, *WRISTS)  # joints without a child: their rotation is the retargeting's (identity)
+#: dofs and qpos entries of MuJoCo's joint types (free, ball, slide, hinge)
+_DOF_WIDTH = {0: 6, 1: 3, 2: 1, 3: 1}
+_QPOS_WIDTH = {0: 7, 1: 4, 2: 1, 3: 1}
+
+
+@dataclass(frozen=True)
+class RigidParams:
+    """Costs and limits of the rigid solve (metres, seconds, radians)."""
+
+    iterations_per_frame: int = 2
+    track_cost: float = 1.0
+    wrist_cost: float = 10.0  # the wrists carry the touches: a pinned foot moves the body, not the hands
+    max_iterations_per_frame: int = 6
+    foot_orientation_cost: float = 0.1
+    planted_cost: float = 30.0
+    posture_cost: float = 1e-2
+    damping: float = 0.3
+    penetration_tolerance_m: float = 0.005
+    floor_tolerance_m: float = 0.002
+    collision_detection_m: float = 0.03
+    max_joint_speed_rad_s: float = 25.0
+    catch_up_mps: float = 0.5
+    contact_gap_frames: int = 2
+
+
+class BodyPositionsTask(mink.Task):
+    """Many bodies' world positions toward targets, as one mink task: error ``(3 B,)`` (m,
+    Z-up) and the stacked translational Jacobians ``(3 B, nv)`` (one task object instead of one
+    per body: the solve's Python overhead was most of its time). Costs are per body."""
+
+    def __init__(self, bodies: np.ndarray, cost: np.ndarray):
+        super().__init__(cost=np.repeat(np.asarray(cost, dtype=float), 3), gain=1.0, lm_damping=0.0)
+        self.bodies = np.asarray(bodies, dtype=int)
+        self.targets = np.zeros((len(self.bodies), 3))
+
+    def set_costs(self, cost: np.ndarray) -> None:
+        self.cost = np.repeat(np.asarray(cost, dtype=float), 3)
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        return (configuration.data.xpos[self.bodies] - self.targets).ravel()
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        model, data = configuration.model, configuration.data
+        out = np.empty((3 * len(self.bodies), model.nv))
+        for k, body in enumerate(self.bodies):
+            mujoco.mj_jacBody(model, data, out[3 * k:3 * k + 3], None, int(body))
+        return out
+
+
+class SeparatingCollisionLimit(mink.CollisionAvoidanceLimit):
+    """Collision constraints between geom pairs in displacement form, per solve:
+    ``d + delta_d >= d_min + (1 - gain) (d - d_min)`` for every pair within the detection
+    distance (``delta_d`` linearised by the pair's contact-normal Jacobian). So a pair may close
+    at most ``gain`` of its margin over ``d_min`` in one solve, and a pair already closer than
+    ``d_min`` (a clip that starts inside the other person or the floor) must open by ``gain``
+    of its violation. mink's own limit bounds the approach by ``gain (d - d_min) / dt``, a
+    velocity, which at a frame rate's dt allows metres per step, and never pushes a violating
+    pair back out; the pairs, broadphase and Jacobians are mink's."""
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
+        model, data = self.model, configuration.data
+        rows, bounds = [], []
+        if self.broadphase and self.max_num_contacts >= self.broadphase_min_pairs:
+            candidates = self._broadphase_survivors(data)
+        else:
+            candidates = range(self.max_num_contacts)
+        for index in candidates:
+            g1, g2 = self.geom_id_pairs[index]
+            dist = mujoco.mj_geomDistance(model, data, g1, g2, self.collision_detection_distance, self._fromto)
+            if abs(dist - self.collision_detection_distance) < 1e-12:
+                continue  # farther than the detection distance
+            normal_row = compute_contact_normal_jacobian(model, data, g1, g2, self._fromto, self._normal,
+                                                         self._jac1, self._jac2)
+            # mink's row is the distance's rate with the sign of the fromto direction; flip it so
+            # that ``row @ dq`` is the change of the distance either side of contact.
+            change = normal_row if dist >= 0 else -normal_row
+            rows.append(-change)
+            bounds.append(self.gain * (dist - self.minimum_distance_from_collisions))
+        if not rows:
+            return Constraint()
+        return Constraint(G=np.array(rows), h=np.array(bounds))
+
+
+@dataclass
+class RigidResult:
+    joints: np.ndarray  # (P, T, 22, 3), Y-up, m
+    planted: np.ndarray  # (P, T, 2) the toe pins used
+    qpos: np.ndarray  # (T, nq)
+
+
+def fill_gaps(contact: np.ndarray, longest: int) -> np.ndarray:
+    """Contacts ``(P, T, 2)`` with gaps of at most ``longest`` frames between two contacts closed
+    (a label that flickers off for a frame is still the same stance)."""
+    out = contact.copy()
+    persons, frames = contact.shape[:2]
+    for p in range(persons):
+        for side in range(2):
+            on = np.flatnonzero(contact[p, :, side])
+            for a, b in zip(on[:-1], on[1:]):
+                if 1 < b - a <= longest + 1:
+                    out[p, a:b, side] = True
+    return out
+
+
+class _Pins:
+    """The planted toes, decided while solving: a contact holds its toe over the floor where the
+    *solved* toe was when it began (at the clip's toe height, never under the floor), so
+    consecutive contacts never jump; when it ends,
+    the target returns to the clip's toe at most ``catch_up_mps`` faster than the clip's own
+    toe moves, so a released foot does not snap."""
+
+    def __init__(self, persons: int, catch_up_mps: float, fps: float):
+        self.anchor: list[list[np.ndarray | None]] = [[None, None] for _ in range(persons)]
+        self.offset = np.zeros((persons, 2, 3))
+        self.step = catch_up_mps / fps
+
+    def target(self, person: int, side: int, in_contact: bool, solved_toe: np.ndarray,
+               clip_toe: np.ndarray) -> tuple[np.ndarray, float]:
+        """The toe's target (Z-up) and the pin's weight (0 or 1) in this frame."""
+        anchor = self.anchor[person][side]
+        if in_contact:
+            if anchor is None:  # over the floor where the solved toe is, at the clip's height
+                anchor = np.array([solved_toe[0], solved_toe[1], max(clip_toe[2], 0.0)])
+                self.anchor[person][side] = anchor
+            return anchor, 1.0
+        if anchor is not None:  # released: glide back from where it was held
+            self.offset[person, side] = anchor - clip_toe
+            self.anchor[person][side] = None
+        offset = self.offset[person, side]
+        size = float(np.linalg.norm(offset))
+        if size <= 1e-3:
+            self.offset[person, side] = 0.0
+            return clip_toe, 0.0
+        offset *= max(size - self.step, 0.0) / size
+        return clip_toe + offset, 1.0
+
+
+def _geom_names(scene: Scene, person: int, hands: bool) -> list[str]:
+    names = [n for g, n in enumerate(scene.geom_names) if scene.geom_person[g] == person]
+    return names if hands else [n for n in names if n[2:] not in HAND_SEGMENTS]
+
+
+def _joint_dofs(scene: Scene, name: str) -> list[int]:
+    joint = scene.model.joint(name)
+    start = int(scene.model.jnt_dofadr[joint.id])
+    return list(range(start, start + _DOF_WIDTH[int(scene.model.jnt_type[joint.id])]))
+
+
+def _person_joints(scene: Scene, person: int) -> list[int]:
+    return [j for j in range(scene.model.njnt) if scene.model.joint(j).name.startswith(PREFIXES[person])]
+
+
+def _person_dofs(scene: Scene, person: int) -> list[int]:
+    return [d for j in _person_joints(scene, person) for d in _joint_dofs(scene, scene.model.joint(j).name)]
+
+
+def _copy_person_qpos(scene: Scene, person: int, source: np.ndarray, into: np.ndarray) -> None:
+    for j in _person_joints(scene, person):
+        start = scene.model.jnt_qposadr[j]
+        width = _QPOS_WIDTH[int(scene.model.jnt_type[j])]
+        into[start:start + width] = source[start:start + width]
+
+
+def _violated(limits: list, configuration: mink.Configuration) -> bool:
+    """Whether a collision pair is still closer than its minimum distance by more than 0.5 mm."""
+    fromto = np.empty(6)
+    for limit in limits:
+        if not isinstance(limit, SeparatingCollisionLimit):
+            continue
+        for g1, g2 in (limit.geom_id_pairs[i] for i in limit._broadphase_survivors(configuration.data)):
+            dist = mujoco.mj_geomDistance(limit.model, configuration.data, g1, g2, 0.0, fromto)
+            if dist < limit.minimum_distance_from_collisions - 5e-4:
+                return True
+    return False
+
+
+def _body_positions(scene: Scene, qpos: np.ndarray) -> np.ndarray:
+    """MuJoCo body positions ``(T, nbody, 3)`` (Z-up) of a ``qpos`` sequence."""
+    out = np.empty((qpos.shape[0], scene.model.nbody, 3))
+    for t, q in enumerate(qpos):
+        scene.data.qpos[:] = q
+        mujoco.mj_kinematics(scene.model, scene.data)
+        out[t] = scene.data.xpos
+    return out
+
+
+def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
+          params: RigidParams = RigidParams()) -> RigidResult:
+    """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
+    ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring).
+    Raises mink's ``NoSolutionFound`` if the QP has none (it has: the constraints bound moves)."""
+    persons, frames = joints.shape[:2]
+    model = scene.model
+    target_q = retarget(scene, joints)
+    targets = to_zup(joints)  # (P, T, 22, 3)
+    contact = fill_gaps(contact, params.contact_gap_frames)
+    pinning = _Pins(persons, params.catch_up_mps, fps)
+    planted = np.zeros((persons, frames, 2), dtype=bool)
+
+    configuration = mink.Configuration(model)
+    configuration.update(target_q[0])
+    # One task: every SMPL joint body of each person (tracking), then each toe again (the pins).
+    toe_bodies = [scene.joint_body[p, toe] for p in range(persons) for toe in TOES]
+    bodies = np.concatenate([scene.joint_body[:persons].ravel(), toe_bodies])
+    per_joint = np.full(NUM_JOINTS, params.track_cost)
+    per_joint[list(WRISTS)] = params.wrist_cost
+    costs = np.concatenate([np.tile(per_joint, persons), np.zeros(len(toe_bodies))])
+    positions = BodyPositionsTask(bodies, costs)
+    posture = mink.PostureTask(model, cost=params.posture_cost)
+    # The feet's twist about the ankle-toe line and the leaf joints (toes, wrists, head) are not
+    # seen by positions, but the heel and the head sphere sit off those lines: hold them as the
+    # audit's retargeting derives them from the joints, or the audit would see other geoms.
+    ankles = [mink.FrameTask(f"{PREFIXES[p]}{JOINT_NAMES[a]}", "body", position_cost=0.0,
+                             orientation_cost=params.foot_orientation_cost) for p in range(persons) for a in ANKLES]
+    tasks = [positions, posture, *ankles]
+    leaves = [d for p in range(persons) for j in LEAVES for d in _joint_dofs(scene, f"{PREFIXES[p]}{JOINT_NAMES[j]}")]
+
+    limits: list = [SeparatingCollisionLimit(
+        model, [(_geom_names(scene, p, hands=True), ["floor"]) for p in range(persons)],
+        minimum_distance_from_collisions=-params.floor_tolerance_m,
+        collision_detection_distance=params.collision_detection_m)]
+    if persons == 2:
+        limits.append(SeparatingCollisionLimit(
+            model, [(_geom_names(scene, 0, hands=False), _geom_names(scene, 1, hands=False))],
+            minimum_distance_from_collisions=-params.penetration_tolerance_m,
+            collision_detection_distance=params.collision_detection_m))
+    balls = {model.joint(j).name: np.full(3, params.max_joint_speed_rad_s) for j in range(model.njnt)
+             if int(model.jnt_type[j]) == 1}
+    limits.append(mink.VelocityLimit(model, balls))
+    frozen = [d for p in range(persons) if not movable[p] for d in _person_dofs(scene, p)]
+    constraints = [mink.DofFreezingTask(model, dof_indices=sorted(set(frozen) | set(leaves)))]
+
+    ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
+    ankle_quat = np.empty((frames, len(ankle_bodies), 4))
+    for t in range(frames):
+        scene.data.qpos[:] = target_q[t]
+        mujoco.mj_kinematics(model, scene.data)
+        ankle_quat[t] = scene.data.xquat[ankle_bodies]
+
+    dt = 1.0 / (fps * params.iterations_per_frame)
+    out_q = np.empty_like(target_q)
+    for t in range(frames):
+        positions.targets[:persons * NUM_JOINTS] = targets[:, t].reshape(-1, 3)
+        for p in range(persons):
+            for side in range(2):
+                solved = configuration.data.xpos[scene.joint_body[p, TOES[side]]]
+                where, weight = pinning.target(p, side, bool(contact[p, t, side]) and movable[p], solved,
+                                               targets[p, t, TOES[side]])
+                planted[p, t, side] = weight > 0
+                slot = persons * NUM_JOINTS + 2 * p + side
+                positions.targets[slot] = where
+                costs[slot] = params.planted_cost * weight
+        positions.set_costs(costs)
+        posture.set_target(target_q[t])
+        for k, task in enumerate(ankles):
+            task.set_target(mink.SE3.from_rotation(mink.SO3(ankle_quat[t, k])))
+        if frozen:  # the held person is where the clip has it, exactly
+            q = configuration.q.copy()
+            for p in range(persons):
+                if not movable[p]:
+                    _copy_person_qpos(scene, p, target_q[t], q)
+            configuration.update(q)
+        for k in range(params.max_iterations_per_frame):
+            velocity = mink.solve_ik(configuration, tasks, dt, solver="daqp", damping=params.damping,
+                                     limits=limits, constraints=constraints)
+            configuration.integrate_inplace(velocity, dt)
+            # At least the planned iterations; more (up to the maximum) while a collision
+            # constraint still moves the bodies (the linearised constraints converge in steps).
+            if k + 1 >= params.iterations_per_frame and not _violated(limits, configuration):
+                break
+        out_q[t] = configuration.q
+    body = _body_positions(scene, out_q)
+    out = np.stack([to_yup(body[:, scene.joint_body[p]]) for p in range(persons)])
+    return RigidResult(out, planted, out_q)

@@ -1,0 +1,158 @@
+"""The rigid projection (physics/rigid.py, ``project(..., strength="rigid")``): rigid bones, planted
+feet held by geometry, collision constraints from both sides, real contact kept, no popping feet,
+a held partner untouched."""
+
+import numpy as np
+import pytest
+from conftest import CMU, need
+
+from intergen_phys.audit.plant import stretch
+from intergen_phys.data.synthetic import walk
+from intergen_phys.errors import IntergenPhysError
+from intergen_phys.motion.skeleton import bone_lengths, rest_pose
+from intergen_phys.physics.metrics import measure
+from intergen_phys.physics.project import ProjectionParams, project
+from intergen_phys.physics.rigid import fill_gaps
+
+RIGID = ProjectionParams(strength="rigid")
+FPS = 30.0
+
+
+def _standing(frames=12, offset=(0.0, 0.0, 0.0)):
+    pose = rest_pose()
+    pose[:, 1] -= pose[:, 1].min()
+    return np.repeat((pose + np.asarray(offset))[None], frames, axis=0)
+
+
+def _foot_speed_max(joints):
+    feet = joints[:, :, [7, 8, 10, 11]]
+    return float(np.linalg.norm(np.diff(feet, axis=1), axis=-1).max() * FPS)
+
+
+def test_a_stretched_input_comes_out_rigid():
+    one = walk(60)[None].astype(np.float64)
+    stretched = stretch(one, 0.02, np.random.default_rng(0))
+    assert bone_lengths(stretched).std(axis=1).max() > 0.01
+    result = project(stretched, FPS, RIGID)
+    assert bone_lengths(result.joints).std(axis=1).max() < 1e-9
+    assert result.diagnostics["bone_length_std_max_mm"] < 1e-6
+    assert np.linalg.norm(result.joints - stretched, axis=-1).mean() < 0.02  # it still tracks the clip
+    given = bone_lengths(one)[:, 0] * 1.05  # a rest skeleton the caller gives
+    rest = project(stretched, FPS, RIGID, rest_lengths=given)
+    assert np.abs(bone_lengths(rest.joints) - given[:, None]).max() < 1e-9
+
+
+def test_a_sliding_planted_foot_is_held_by_geometry_without_labels():
+    """A left foot on the floor slides forward at 0.15 m/s under a still body; no contact labels."""
+    pose = rest_pose()
+    pose[:, 1] -= pose[:, 1].min()
+    sliding = np.repeat(pose[None], 30, axis=0)
+    drag = np.arange(30)[:, None] * np.array([0.0, 0.0, 0.005])
+    sliding[:, [7, 10]] += drag[:, None]
+    sliding[:, 4] += drag / 2
+    result = project(sliding[None], FPS, RIGID).joints[0]
+    moved = np.abs(result[-1, 10, [0, 2]] - result[0, 10, [0, 2]]).max()
+    assert moved < 0.2 * 0.145  # the toe slid 14.5 cm; held, it moves less than a fifth of that
+    assert np.abs(result[:, 0] - sliding[:, 0]).max() < 0.03  # the body stays where it was
+
+
+def _pair_at(gap_target: float) -> np.ndarray:
+    """Two standing persons front to back whose bodies (hands left out) are ``gap_target`` apart."""
+    def gap(dz):
+        return measure(np.stack([_standing(), _standing(offset=(0, 0, dz))]), FPS).per_frame["body_distance_m"].min()
+
+    lo, hi = 0.05, 0.6
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if gap(mid) < gap_target else (lo, mid)
+    return np.stack([_standing(), _standing(offset=(0, 0, (lo + hi) / 2))])
+
+
+def test_collision_constraints_from_both_sides():
+    apart = _pair_at(0.002)  # 2 mm apart: nothing to resolve
+    kept = project(apart, FPS, RIGID).joints
+    assert np.abs(kept - apart).max() < 0.005
+    inside = _pair_at(-0.02)  # 2 cm inside each other: comes out to the solve's 5 mm tolerance
+    assert measure(inside, FPS).metrics["penetration_max_m"] > 0.015
+    out = project(inside, FPS, RIGID)
+    # The audit re-derives each foot's twist from the joints (the solve's own is free), which
+    # moves the heel a little: measured, under the audit's 1 cm penetration tolerance.
+    after = measure(out.joints, FPS).metrics
+    assert after["penetration_max_m"] < 0.008 and after["penetration_frame_ratio"] == 0
+
+
+def test_the_floor_is_a_constraint():
+    sunk = _standing(offset=(0, -0.03, 0))[None]
+    assert measure(sunk, FPS).metrics["ground_penetrate_mm"] > 25
+    assert measure(project(sunk, FPS, RIGID).joints, FPS).metrics["ground_penetrate_mm"] <= 3.0
+
+
+def test_a_held_partner_stays_exactly_and_the_other_gives_way():
+    inside = _pair_at(-0.03)
+    result = project(inside, FPS, RIGID, movable=(False, True))
+    assert np.array_equal(result.joints[0], inside[0])
+    assert measure(result.joints, FPS).metrics["penetration_frame_ratio"] == 0  # none deeper than 1 cm
+
+
+def test_feet_do_not_pop_on_a_walk():
+    one = walk(90)[None].astype(np.float64)
+    result = project(one, FPS, RIGID).joints
+    assert _foot_speed_max(result) <= _foot_speed_max(one) + 1e-3  # within 1 mm/s
+
+
+def test_real_contact_is_kept_on_the_real_handshake():
+    from intergen_phys.formats.convert import bvh_to_clip
+
+    clip = bvh_to_clip([need(CMU / "pairs" / "18_01.bvh"), need(CMU / "pairs" / "19_01.bvh")])
+    joints = clip.joints.astype(np.float64)
+    before = measure(joints, clip.fps).metrics
+    result = project(joints, clip.fps, RIGID)
+    after = measure(result.joints, clip.fps).metrics
+    assert abs(after["contact_frame_ratio"] - before["contact_frame_ratio"]) <= 0.1 * max(
+        before["contact_frame_ratio"], 0.1)
+    assert np.linalg.norm(result.joints - joints, axis=-1).mean() <= 0.01
+    assert after["penetration_max_m"] == 0
+
+
+def test_contact_gaps_are_closed_and_bad_rest_lengths_refused():
+    contact = np.zeros((1, 10, 2), dtype=bool)
+    contact[0, [1, 2, 4, 8], 0] = True  # a one-frame gap at 3, a three-frame gap at 5-7
+    filled = fill_gaps(contact, 2)
+    assert filled[0, 1:5, 0].all() and not filled[0, 5:8, 0].any()
+    one = walk(10)[None].astype(np.float64)
+    with pytest.raises(IntergenPhysError, match="rest_lengths"):
+        project(one, FPS, RIGID, rest_lengths=np.ones((2, 21)))
+    with pytest.raises(IntergenPhysError, match="rigid"):
+        project(one, FPS, ProjectionParams(), rest_lengths=np.ones((1, 21)))
+
+
+def test_the_project_command_projects_finished_clips_and_reports_bad_ones(tmp_path, capsys):
+    from intergen_phys.cli import EXIT_BAD_INPUT, EXIT_PARTIAL, main
+    from intergen_phys.data.synthetic import example_pair
+    from intergen_phys.formats.clip import Clip, load_clip
+
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    pair = example_pair(40)
+    stretched = Clip(joints=stretch(pair.joints.astype(np.float64), 0.02, np.random.default_rng(1)).astype(np.float32),
+                     fps=pair.fps, text="two people walk toward each other")
+    stretched.save(folder / "walk.npz")
+    (folder / "broken.npz").write_bytes(b"not a zip")
+    out = tmp_path / "projected"
+    assert main(["project", str(folder), "--out", str(out)]) == EXIT_PARTIAL
+    err = capsys.readouterr().err
+    assert "bad item broken" in err and "projected 1 of 2" in err
+    result = load_clip(out / "walk.npz")
+    assert bone_lengths(result.joints.astype(np.float64)).std(axis=1).max() < 1e-6  # float32 file
+    meta = result.meta["projection"]
+    assert meta["strength"] == "rigid" and meta["source"] == [str(folder / "walk.npz")]
+    assert result.text == stretched.text and result.features is None
+    # outputs are not overwritten without --force; a held person stays exactly
+    assert main(["project", str(folder / "walk.npz"), "--out", str(out)]) == EXIT_BAD_INPUT
+    assert "already exists" in capsys.readouterr().err
+    assert main(["project", str(folder / "walk.npz"), "--out", str(out), "--force", "--hold", "1"]) == 0
+    held = load_clip(out / "walk.npz")
+    assert np.array_equal(held.joints[0], stretched.joints[0]) and held.meta["projection"]["held_person"] == 1
+    assert main(["project", str(folder / "walk.npz"), "--out", str(out), "--force", "--strength", "kinematic",
+                 "--rest", str(folder / "walk.npz")]) == EXIT_BAD_INPUT
+    assert "--rest" in capsys.readouterr().err
