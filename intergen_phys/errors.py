@@ -45,3 +45,7 @@ class DatasetError(IntergenPhysError):
 
 class SkeletonError(IntergenPhysError):
     """Unknown joint names or a skeleton that does not match SMPL-22."""
+
+
+class DivergedError(IntergenPhysError):
+    """A sample left the motion any person can make (:mod:`intergen_phys.sampling.output_check`)."""

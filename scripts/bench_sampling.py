@@ -1,5 +1,6 @@
-"""Seconds per 50-step guided sample for the tiny, small and paper presets on this CPU, fp32 and
-bf16, with the breakdown per DDIM step, measured side by side in one run, then where one fp32
+"""Seconds per 50-step guided sample for the tiny, small and paper presets on this CPU, fp32, bf16
+and int8 (dynamic quantisation of the Linear layers), with what ``--fast`` (``precision="auto"``)
+picks here, the breakdown per DDIM step, measured side by side in one run, then where one fp32
 DDIM step's time goes (torch.profiler, operators grouped: matrix products, fused attention,
 copies and concatenation, normalisation, element-wise) for the first preset.
 
@@ -18,14 +19,14 @@ import torch
 
 from intergen_phys.model.denoiser import InterDenoiser, preset
 from intergen_phys.sampling.loop import ddim_loop
-from intergen_phys.sampling.sampler import _CastModel
+from intergen_phys.sampling.precision import candidates, cpu_flags, fastest, prepare
 
 
-def bench(name: str, dtype: torch.dtype, frames: int, steps: int) -> tuple[float, int]:
+def bench(name: str, precision: str, frames: int, steps: int) -> tuple[float, int]:
     torch.manual_seed(0)
     model = InterDenoiser(preset(name)).eval()
     params = model.num_parameters()
-    net = _CastModel(model, dtype) if dtype != torch.float32 else model
+    net = prepare(model, precision)
     cond = torch.randn(1, model.config.text_dim)
     noise = torch.randn(1, frames, 2 * model.config.input_dim)
     with torch.inference_mode():
@@ -79,13 +80,23 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{args.steps}-step guided DDIM (CFG batch of 2, both persons batched), {args.frames} frames, "
           f"{torch.get_num_threads()} threads")
-    print(f"{'preset':8s} {'params':>12s} {'fp32 s':>8s} {'bf16 s':>8s} {'fp32 ms/step':>13s} "
-          f"{'bf16 ms/step':>13s} {'bf16 speed-up':>14s}")
+    print(f"--fast tries here: {', '.join(candidates(cpu_flags()))} (one timed network call each, keeps the "
+          "fastest: the --fast column is the one it keeps for that preset)")
+    print(f"{'preset':8s} {'params':>12s} {'fp32 s':>8s} {'bf16 s':>8s} {'int8 s':>8s} {'fp32 ms/step':>13s} "
+          f"{'bf16 / fp32':>12s} {'int8 / fp32':>12s} {'--fast / fp32':>14s}")
     for name in args.presets:
-        fp32, params = bench(name, torch.float32, args.frames, args.steps)
-        bf16, _ = bench(name, torch.bfloat16, args.frames, args.steps)
-        print(f"{name:8s} {params:12,d} {fp32:8.2f} {bf16:8.2f} {fp32 / args.steps * 1000:13.1f} "
-              f"{bf16 / args.steps * 1000:13.1f} {fp32 / bf16:13.2f}x")
+        seconds = {}
+        for precision in ("fp32", "bf16", "int8"):
+            seconds[precision], params = bench(name, precision, args.frames, args.steps)
+        fp32 = seconds["fp32"]
+        torch.manual_seed(0)
+        model = InterDenoiser(preset(name)).eval()
+        inputs = (torch.zeros(2, min(args.frames, 120), 2 * model.config.input_dim), torch.zeros(2, dtype=torch.long),
+                  torch.zeros(2, model.config.text_dim))
+        kept, _ = fastest(model, candidates(cpu_flags()), inputs)
+        print(f"{name:8s} {params:12,d} {fp32:8.2f} {seconds['bf16']:8.2f} {seconds['int8']:8.2f} "
+              f"{fp32 / args.steps * 1000:13.1f} {fp32 / seconds['bf16']:11.2f}x {fp32 / seconds['int8']:11.2f}x "
+              f"{fp32 / seconds[kept]:9.2f}x {kept:4s} (speed-ups)")
     if not args.no_profile:
         profile_step("small" if "small" in args.presets else args.presets[0], args.frames)
 

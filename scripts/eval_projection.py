@@ -52,12 +52,17 @@ def main() -> None:
     parser.add_argument("--out", default="out/eval_projection")
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--cmu", default=str(Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"))
+    parser.add_argument("--runs", nargs="+", metavar="NAME",
+                        help="only these rows (e.g. 'end4 rigid' 'end1 rigid'); plain sampling always runs, for "
+                             "the wall-time ratio")
     args = parser.parse_args()
     out = Path(args.out)
     sampler = Sampler.from_checkpoint()
     rows = {}
     for schedule, strength in RUNS:
         name = schedule if schedule == "none" or strength == STRENGTHS[0] else f"{schedule} {strength}"
+        if args.runs and name != "none" and name not in args.runs:
+            continue
         params = ProjectionParams(strength=strength)
         began = time.perf_counter()
         clips = []

@@ -127,7 +127,7 @@ def test_control_parsing_and_bad_input(tmp_path):
         "held": Controls(held=HeldPerson.from_clip(_partner(), 0), targets=(PelvisTarget(3, 0, 0, 0),)),
         "fewer than": Controls(held=HeldPerson.from_clip(_partner(20), 0)),
         "do not fit": Controls(approach=Approach(0.4, 20, 40)),
-        "repeat": Controls(keyframes=Keyframes.from_clip(_partner(), [3, 3])),
+        "name a frame twice": Controls(keyframes=Keyframes.from_clip(_partner(), [3, 3])),
     }
     for message, controls in bad.items():
         with pytest.raises(ParameterError, match=message):
@@ -194,3 +194,23 @@ def test_approach_keeps_one_line_when_the_persons_cross():
     np.testing.assert_allclose(line / 0.5, np.repeat((start / np.linalg.norm(start))[None], 20, 0), atol=1e-9)
     yaw_a = yaw_of(facing(out[0, 10:30]))
     np.testing.assert_allclose(np.cos(yaw_a - yaw_of(np.array([1.0, 0.0, 0.0]))), 1.0, atol=1e-9)  # A faces +X, at B
+
+
+def test_library_errors_name_python_parameters_and_the_cli_its_flags(tmp_path):
+    """A Python caller reads its own names and 0-based persons; the command line its flags and 1 and 2."""
+    from intergen_phys.cli.common import error_line
+    from intergen_phys.sampling.controls import HeldPerson, Keyframes, PelvisTarget, read_targets
+
+    with pytest.raises(ParameterError, match=r"^targets person must be 0 or 1 \(the first or the second\), got 2"):
+        Controls(targets=(PelvisTarget(5, 2, 0.0, 0.0),)).check(30)
+    short = HeldPerson(np.zeros((10, 22, 3)) + [0, 0.9, 0], 0)
+    with pytest.raises(ParameterError, match="^held has 10 frames") as held:
+        Controls(held=short).check(30)
+    assert error_line(held.value).startswith("--given has 10 frames")
+    keys = Keyframes(np.zeros((2, 2, 22, 3)), (3, 3))
+    with pytest.raises(ParameterError, match=r"^keyframes.frames name a frame twice") as twice:
+        Controls(keyframes=keys).check(30)
+    assert error_line(twice.value).startswith("--at name a frame twice")
+    (tmp_path / "t.csv").write_text("frame,person,x,z\n5,3,0,0\n")
+    with pytest.raises(ParameterError, match="person must be 1 or 2, got 3"):
+        read_targets(tmp_path / "t.csv")

@@ -54,6 +54,19 @@ def test_bf16_close_to_fp32(tiny_checkpoint):
     assert np.abs(bf16.joints - fp32.joints).mean() < 0.05
 
 
+def test_int8_and_auto_precision_are_close_to_fp32_and_recorded(tiny_checkpoint, monkeypatch):
+    fp32 = _sampler(tiny_checkpoint).sample(["wave"], frames=16, steps=5)[0]
+    assert fp32.meta["precision"] == {"precision": "fp32", "reason": "asked for"}
+    int8 = _sampler(tiny_checkpoint, precision="int8").sample(["wave"], frames=16, steps=5)[0]
+    assert int8.meta["precision"]["precision"] == "int8" and int8.meta["dtype"] == "float32"
+    assert 0 < np.abs(int8.joints - fp32.joints).mean() < 0.05  # quantised: close, not equal
+    monkeypatch.setenv("INTERGEN_PHYS_CPU_FLAGS", "sse4_2 avx2 fma")  # an AVX2 laptop: no native bf16
+    auto = _sampler(tiny_checkpoint, precision="auto").sample(["wave"], frames=16, steps=5)[0]
+    picked = auto.meta["precision"]["precision"]
+    assert picked in ("fp32", "int8") and "fp32" in auto.meta["precision"]["reason"]  # timed, both named
+    assert np.array_equal(auto.joints, {"fp32": fp32, "int8": int8}[picked].joints)
+
+
 @pytest.mark.parametrize("strength", ["kinematic", "simulation"])
 def test_projected_sampling_is_deterministic(tiny_checkpoint, strength):
     sampler = _sampler(tiny_checkpoint)

@@ -17,8 +17,10 @@ written: list[Path] = []
 
 
 #: Library parameters whose flag is not ``--`` + the name with dashes.
+#: Python parameter names (as the library's errors name them) -> the command line's flags.
 FLAGS = {"schedule": "--project", "warmup_steps": "--warmup", "kind": "--from", "smooth_sigma": "--smooth",
-         "alpha": "--gate-alpha", "tolerance": "--gate-tolerance", "loss_weights": "--loss-weight"}
+         "alpha": "--gate-alpha", "tolerance": "--gate-tolerance", "loss_weights": "--loss-weight",
+         "held": "--given", "keyframes.frames": "--at"}
 
 
 def error_line(err: IntergenPhysError) -> str:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from intergen_phys.cli.common import (
     EXIT_OK,
+    EXIT_PARTIAL,
     add_force_option,
     add_projection_options,
     check_output_file,
@@ -20,7 +21,7 @@ from intergen_phys.cli.common import (
     slug,
     wrote,
 )
-from intergen_phys.errors import IntergenPhysError, ParameterError
+from intergen_phys.errors import DivergedError, IntergenPhysError, ParameterError
 from intergen_phys.motion.world_check import check_world
 
 
@@ -38,7 +39,11 @@ def register(sub) -> None:
     p.add_argument("--steps", type=int, default=50, help="DDIM steps (default 50)")
     p.add_argument("--guidance", type=float, default=3.5, help="classifier-free guidance scale (default 3.5)")
     p.add_argument("--batch-size", type=int, default=8, help="prompts per network call (default 8)")
-    p.add_argument("--bf16", action="store_true", help="run the network in bfloat16")
+    p.add_argument("--precision", choices=["fp32", "bf16", "int8", "auto"], default=None,
+                   help="the network's arithmetic: fp32 (default), bf16, int8 (dynamic quantisation of the Linear "
+                        "layers) or auto (the fastest this CPU runs natively; recorded in the clip's meta)")
+    p.add_argument("--fast", action="store_true", help="--precision auto")
+    p.add_argument("--bf16", action="store_true", help="--precision bf16 (warns where the CPU emulates bf16)")
     add_projection_options(p, "end4")
     p.add_argument("--mean", help="official checkpoint: global_mean.npy")
     p.add_argument("--std", help="official checkpoint: global_std.npy")
@@ -104,9 +109,18 @@ def controls_from_args(args: argparse.Namespace):
                     approach=parse_approach(args.approach) if args.approach else None, keyframes=keyframes)
 
 
-def sample(args: argparse.Namespace) -> int:
-    import torch
+def precision_from_args(args: argparse.Namespace) -> str:
+    """``--precision``, ``--fast`` or ``--bf16`` (at most one of them), default fp32."""
+    given = [name for name, on in (("--precision", args.precision is not None), ("--fast", args.fast),
+                                   ("--bf16", args.bf16)) if on]
+    if len(given) > 1:
+        raise IntergenPhysError(f"give one of {' and '.join(given)}, not both")
+    return args.precision or ("auto" if args.fast else "bf16" if args.bf16 else "fp32")
 
+
+def sample(args: argparse.Namespace) -> int:
+    from intergen_phys.sampling.output_check import motion_problem
+    from intergen_phys.sampling.precision import emulated_bf16_warning
     from intergen_phys.sampling.sampler import (
         Sampler,
         check_timeline,
@@ -142,8 +156,11 @@ def sample(args: argparse.Namespace) -> int:
                                 f"30 fps), which takes long: pass --force to sample it anyway")
     controls = controls_from_args(args)
     projection = projection_from_args(args)
-    dtype = torch.bfloat16 if args.bf16 else torch.float32
-    sampler = Sampler.from_checkpoint(args.checkpoint, normalizer_from_args(args), dtype=dtype)
+    precision = precision_from_args(args)
+    sampler = Sampler.from_checkpoint(args.checkpoint, normalizer_from_args(args), precision=precision)
+    warning = emulated_bf16_warning(sampler.precision)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     if args.window is not None and args.window > sampler.window:
         raise ParameterError("window", f"{args.window} is longer than the {sampler.window} frames the model was "
                                        "trained on", args.checkpoint or "the shipped model")
@@ -163,27 +180,40 @@ def sample(args: argparse.Namespace) -> int:
     if estimate > ESTIMATE_ABOVE_S:
         print(f"estimated sampling time: about {estimate / 60:.1f} min ({len(texts)} clip(s) of {frames} frames, "
               f"{args.steps} steps; Ctrl-C keeps the clips already written)", file=sys.stderr)
+    def long_clips(entries_of):
+        for i, entries in enumerate(entries_of):
+            try:
+                yield sampler.sample_long(entries, frames, seed=args.seed + i, steps=args.steps,
+                                          guidance=args.guidance, projection=projection, controls=controls,
+                                          window=args.window, overlap=args.overlap, progress=True)
+            except DivergedError as err:
+                yield err
+
     if timeline:
-        clips = [sampler.sample_long(timeline, frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
-                                     projection=projection, controls=controls, window=args.window,
-                                     overlap=args.overlap, progress=True)]
-    elif args.window and frames > args.window:
-        clips = [sampler.sample_long([(0, frames, text)], frames, seed=args.seed + i, steps=args.steps,
-                                     guidance=args.guidance, projection=projection, controls=controls,
-                                     window=args.window, overlap=args.overlap, progress=True)
-                 for i, text in enumerate(prompts)]
+        clips = long_clips([timeline])
+    elif frames > (args.window or sampler.window):
+        clips = long_clips([[(0, frames, text)] for text in prompts])
     else:  # each clip written as it finishes: Ctrl-C keeps the finished ones
         clips = sampler.iter_sample(prompts, frames=frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
                                     batch_size=args.batch_size, progress=True, projection=projection,
                                     controls=controls, overlap=args.overlap)
-    count = 0
+    count, bad = 0, []
     for path, clip in zip(paths, clips):
+        if isinstance(clip, DivergedError):
+            problem = str(clip)
+        else:
+            found = motion_problem(clip.joints, clip.fps)
+            problem = f"the model diverged: {found}" if found else None
+        if problem:  # the model diverged on this one: say so, write nothing for it, go on
+            bad.append(path)
+            print(f"bad item {path.name}: {problem}", file=sys.stderr)
+            continue
         projected = "projected " + clip.meta["projection"]["schedule"] if "projection" in clip.meta else "plain"
         text = clip.text if len(clip.text) <= 80 else clip.text[:77] + "..."
         wrote(clip.save(path), f"{clip.num_frames} frames, {projected}, {clip.meta['seconds']:.1f} s: {text!r}")
         count += 1
-    print(f"sampled {count} clip(s) into {out}")
-    return EXIT_OK
+    print(f"sampled {count} clip(s) into {out}" + (f"; {len(bad)} diverged and were not written" if bad else ""))
+    return EXIT_PARTIAL if bad else EXIT_OK
 
 
 def check_sampling_arguments(args: argparse.Namespace) -> None:

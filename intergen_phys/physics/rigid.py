@@ -59,7 +59,7 @@ class RigidParams:
     track_cost: float = 1.0
     wrist_cost: float = 10.0  # the wrists carry the touches: a pinned foot moves the body, not the hands
     max_iterations_per_frame: int = 6
-    foot_orientation_cost: float = 0.1
+    foot_orientation_cost: float = 3.0
     planted_cost: float = 30.0
     posture_cost: float = 1e-2
     damping: float = 0.3

@@ -126,7 +126,7 @@ class Keyframes:
             raise ParameterError("keyframes", "need a two-person clip", clip.source)
         bad = [f for f in frames if not 0 <= f < clip.num_frames]
         if bad:
-            raise ParameterError("at", f"frames {bad} are outside the keyframe clip's 0..{clip.num_frames - 1}",
+            raise ParameterError("keyframes.frames", f"{bad} are outside the keyframe clip's 0..{clip.num_frames - 1}",
                                  clip.source)
         return cls(clip.joints[:, list(frames)].astype(np.float64), frames, clip.source)
 
@@ -152,13 +152,13 @@ class Controls:
         if self.held is not None:
             held = check_joints(self.held.joints, self.held.source, single_person=True)
             if held.shape[0] < frames:
-                raise ParameterError("given", f"has {held.shape[0]} frames at 30 fps, fewer than the {frames} "
+                raise ParameterError("held", f"has {held.shape[0]} frames at 30 fps, fewer than the {frames} "
                                      "to generate", self.held.source)
         for target in self.targets:
             if not 0 <= target.frame < frames:
                 raise ParameterError("targets", f"frame {target.frame} is outside the clip's 0..{frames - 1}")
             if target.person not in (0, 1):
-                raise ParameterError("targets", f"person must be 1 or 2, got {target.person + 1}")
+                raise ParameterError("targets", f"person must be 0 or 1 (the first or the second), got {target.person}")
             values = [target.x, target.z] + ([] if target.yaw is None else [target.yaw])
             if not np.isfinite(values).all():
                 raise ParameterError("targets", f"frame {target.frame}: NaN or infinite values")
@@ -183,9 +183,9 @@ class Controls:
         if self.keyframes is not None:
             k = self.keyframes
             if len(set(k.frames)) != len(k.frames):
-                raise ParameterError("at", f"keyframe frames repeat: {list(k.frames)}")
+                raise ParameterError("keyframes.frames", f"name a frame twice: {list(k.frames)}")
             if any(not 0 <= f < frames for f in k.frames):
-                raise ParameterError("at", f"keyframe frames {list(k.frames)} must lie in 0..{frames - 1}")
+                raise ParameterError("keyframes.frames", f"{list(k.frames)} must lie in 0..{frames - 1}")
             if not np.isfinite(k.joints).all():
                 raise ParameterError("keyframes", "hold NaN or Inf", k.source)
         if self.ramp_frames < 1 or self.keyframe_blend < 0:
@@ -285,7 +285,10 @@ def read_targets(path: str | Path) -> tuple[PelvisTarget, ...]:
             if missing:
                 raise ValueError(f"entry {i + 1} lacks {missing}")
             yaw = row.get("yaw")
-            targets.append(PelvisTarget(int(row["frame"]), int(row["person"]) - 1, float(row["x"]), float(row["z"]),
+            person = int(row["person"])
+            if person not in (1, 2):  # files count persons 1 and 2, the Python API 0 and 1
+                raise ValueError(f"entry {i + 1}: person must be 1 or 2, got {person}")
+            targets.append(PelvisTarget(int(row["frame"]), person - 1, float(row["x"]), float(row["z"]),
                                         None if yaw in ("", None) else float(yaw)))
     except (ValueError, TypeError, AttributeError, json.JSONDecodeError) as err:
         raise ParameterError("targets", f"not a target list ({err})", path) from None

@@ -30,7 +30,10 @@ from intergen_phys.motion.normalizer import Normalizer
 from intergen_phys.motion.skeleton import FPS
 from intergen_phys.sampling.controls import Controls, WindowPlan, plan_window
 from intergen_phys.sampling.loop import X0Edit, ddim_loop
+from intergen_phys.sampling.output_check import check_motion
 from intergen_phys.sampling.physics_hook import ProjectionHook
+from intergen_phys.sampling.precision import choose as choose_precision
+from intergen_phys.sampling.precision import prepare as prepare_network
 from intergen_phys.sampling.projection import Projection
 from intergen_phys.text import TextEncoder, build_text_encoder, check_prompts
 
@@ -78,22 +81,13 @@ def read_timeline(path: str | Path) -> list[tuple[int, int, str]]:
     return entries
 
 
-class _CastModel:
-    """Runs the network in ``dtype`` while the sampler keeps float32 tensors."""
-
-    def __init__(self, model: torch.nn.Module, dtype: torch.dtype) -> None:
-        self.model, self.dtype = model.to(dtype), dtype
-
-    def __call__(self, x, t, cond, mask=None):
-        mask = None if mask is None else mask.to(self.dtype)
-        return self.model(x.to(self.dtype), t, cond.to(self.dtype), mask).float()
-
-
 class Sampler:
     """A loaded model, its text encoder and normaliser, ready to turn prompts into clips."""
 
     def __init__(self, loaded: LoadedModel, text_encoder: TextEncoder | None = None,
-                 dtype: torch.dtype = torch.float32, device: str = "cpu") -> None:
+                 dtype: torch.dtype = torch.float32, device: str = "cpu", precision: str | None = None) -> None:
+        """``precision``: ``fp32``, ``bf16``, ``int8`` or ``auto`` (:mod:`.precision`: the fastest
+        this CPU runs natively); without it ``dtype`` decides (``torch.bfloat16``: bf16)."""
         if loaded.normalizer is None:
             raise IntergenPhysError("the official checkpoint carries no normaliser: pass the official "
                                     "global_mean.npy and global_std.npy as a normalizer")
@@ -106,15 +100,28 @@ class Sampler:
                                     f"model expects text_dim {loaded.config.text_dim}")
         self.normalizer: Normalizer = loaded.normalizer
         model = loaded.model.to(self.device).eval()
-        self.net: Callable = _CastModel(model, dtype) if dtype != torch.float32 else model
-        self.dtype = dtype
+        requested = precision or ("bf16" if dtype == torch.bfloat16 else "fp32")
+        self.precision = choose_precision(requested)
+        if requested == "auto":  # time the candidates on this model and this CPU, keep the fastest
+            from intergen_phys.sampling.precision import Choice, candidates, cpu_flags, fastest
+
+            frames = min(self.window, 120)
+            example = (torch.zeros(2, frames, 2 * FEATURE_DIM, device=self.device),
+                       torch.zeros(2, dtype=torch.long, device=self.device),
+                       torch.zeros(2, loaded.config.text_dim, device=self.device))
+            name, seconds = fastest(model, candidates(cpu_flags()), example)
+            timings = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in seconds.items())
+            self.precision = Choice(name, f"fastest here of one network call at {frames} frames: {timings}")
+        self.net: Callable = prepare_network(model, self.precision.precision)
+        self.dtype = torch.bfloat16 if self.precision.precision == "bf16" else torch.float32
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, normalizer: Normalizer | None = None,
-                        dtype: torch.dtype = torch.float32, device: str = "cpu") -> Sampler:
+                        dtype: torch.dtype = torch.float32, device: str = "cpu",
+                        precision: str | None = None) -> Sampler:
         """``path`` defaults to the shipped demo checkpoint."""
         path = Path(path) if path is not None else demo_checkpoint_path()
-        return cls(load_model(path, normalizer), dtype=dtype, device=device)
+        return cls(load_model(path, normalizer), dtype=dtype, device=device, precision=precision)
 
     def noise(self, count: int, frames: int, seed: int) -> torch.Tensor:
         rows = [torch.randn(frames, 2 * FEATURE_DIM, generator=torch.Generator().manual_seed(seed + i))
@@ -180,7 +187,8 @@ class Sampler:
     def _meta(self, seed: int, steps: int, guidance: float, seconds: float) -> dict:
         return {"source": "intergen-phys sample", "seed": seed, "steps": steps, "guidance": guidance,
                 "model": self.loaded.info or {}, "text_encoder": self.text.name,
-                "dtype": str(self.dtype).replace("torch.", ""), "seconds": round(seconds, 3)}
+                "dtype": str(self.dtype).replace("torch.", ""), "precision": self.precision.as_meta(),
+                "seconds": round(seconds, 3)}
 
     def sample(self, prompts: Sequence[str], frames: int | None = None, seed: int = 0, steps: int = 50,
                guidance: float = 3.5, batch_size: int = 8, progress: bool = False,
@@ -252,6 +260,8 @@ class Sampler:
         window's last ones, held by inpainting (both persons, every dimension) in the new
         window's own canonical frame (person 1, or the held person, at the window's first
         frame), so each window continues the last; the other controls act window by window.
+        A window whose motion no person can make (:mod:`.output_check`) raises
+        :class:`~intergen_phys.errors.DivergedError` naming it.
         """
         controls = controls or Controls()
         window = window or self.window
@@ -274,6 +284,9 @@ class Sampler:
             text = prompt_at(timeline, start + window // 2)
             out_j, out_f, plan, hook, spent = self._window([text], window, seed + 1000 * w, steps, guidance,
                                                            projection, controls.window(start, window), held)
+            # A window that ran away fails here, naming itself, before the next one builds on it.
+            check_motion(out_j[0], FPS, f"window {w + 1} of {len(starts)} (frames {start}-{start + window - 1})",
+                         first_frame=start)
             joints[:, start:start + window], world[:, start:start + window] = out_j[0], out_f[0]
             seconds += spent
             reports.append({"start": start, "text": text, **(plan.report(out_j[0]) if not plan.controls.empty

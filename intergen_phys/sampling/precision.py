@@ -1,0 +1,146 @@
+"""Which arithmetic the network runs in: fp32, bf16 or int8, chosen for the CPU at hand.
+
+bf16 is fast only where the CPU multiplies it natively (AVX512_BF16, AMX-BF16); elsewhere every
+bf16 matrix product is emulated, and a 50-step sample measured five times slower than fp32 on an
+AVX2 EPYC (issue 21). int8 dynamic quantisation of the Linear layers (weights int8, activations
+quantised per call; ``torch.ao.quantization.quantize_dynamic``) runs on fbgemm's AVX2 and AVX-512
+kernels on every x86 CPU. ``precision="auto"`` (``sample --fast``) times one network call in each
+precision this CPU runs natively (:func:`candidates`: fp32, bf16 where native, int8 with AVX2) and
+keeps the fastest (:func:`fastest`), so it is never slower than fp32; :func:`choose` is the same
+choice from the CPU flags alone (bf16 where native, else int8, else fp32). The clip's
+``meta["precision"]`` records what ran and why.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+PRECISIONS = ("fp32", "bf16", "int8", "auto")
+#: CPU flags (as Linux's /proc/cpuinfo names them) that multiply bf16 natively.
+NATIVE_BF16_FLAGS = frozenset({"avx512_bf16", "amx_bf16"})
+#: Flags fbgemm's int8 kernels need (AVX2 or better).
+INT8_FLAGS = frozenset({"avx2", "avx512f"})
+
+
+def cpu_flags(cpuinfo: str | Path = "/proc/cpuinfo") -> frozenset[str]:
+    """The CPU's feature flags (lower case); empty where the file is not there (not Linux).
+
+    ``INTERGEN_PHYS_CPU_FLAGS`` (space separated) replaces them, to emulate another CPU."""
+    forced = os.environ.get("INTERGEN_PHYS_CPU_FLAGS")
+    if forced is not None:
+        return frozenset(forced.lower().split())
+    try:
+        text = Path(cpuinfo).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return frozenset()
+    for line in text.splitlines():
+        if line.lower().startswith(("flags", "features")) and ":" in line:
+            return frozenset(line.split(":", 1)[1].lower().split())
+    return frozenset()
+
+
+@dataclass(frozen=True)
+class Choice:
+    """What runs (``fp32``, ``bf16`` or ``int8``) and why, for the clip's meta."""
+
+    precision: str
+    reason: str
+
+    def as_meta(self) -> dict:
+        return {"precision": self.precision, "reason": self.reason}
+
+
+def candidates(flags: frozenset[str]) -> list[str]:
+    """The precisions worth trying on a CPU with ``flags``: fp32 always, bf16 where it is native,
+    int8 where fbgemm's AVX2 kernels run."""
+    out = ["fp32"]
+    if NATIVE_BF16_FLAGS & flags:
+        out.append("bf16")
+    if INT8_FLAGS & flags:
+        out.append("int8")
+    return out
+
+
+def fastest(model: torch.nn.Module, names: list[str], inputs: tuple, repeats: int = 3,
+            clock=time.perf_counter) -> tuple[str, dict[str, float]]:
+    """The fastest of ``names`` for ``model`` on ``inputs`` (one network call, best of ``repeats``
+    after a warm-up) and the seconds each took: whichever is quickest on this CPU and this model,
+    so ``auto`` is never slower than fp32 by more than the timing's noise (int8 loses on small
+    models, where quantising the activations costs more than the products save)."""
+    seconds = {}
+    with torch.inference_mode():
+        for name in names:
+            net = prepare(model, name)
+            net(*inputs)
+            best = float("inf")
+            for _ in range(repeats):
+                began = clock()
+                net(*inputs)
+                best = min(best, clock() - began)
+            seconds[name] = best
+    return min(seconds, key=seconds.get), seconds
+
+
+def choose(requested: str, flags: frozenset[str] | None = None) -> Choice:
+    """The precision for ``requested`` (:data:`PRECISIONS`) on a CPU with ``flags``."""
+    if requested not in PRECISIONS:
+        from intergen_phys.errors import ParameterError
+
+        raise ParameterError("precision", f"must be one of {', '.join(PRECISIONS)}, got {requested!r}")
+    flags = cpu_flags() if flags is None else flags
+    native = sorted(NATIVE_BF16_FLAGS & flags)
+    if requested == "bf16":
+        if native:
+            return Choice("bf16", f"asked for; native on this CPU ({', '.join(native)})")
+        return Choice("bf16", "asked for; emulated on this CPU (no AVX512_BF16 or AMX): slower than fp32")
+    if requested in ("fp32", "int8"):
+        return Choice(requested, "asked for")
+    if native:
+        return Choice("bf16", f"fastest here: native bf16 ({', '.join(native)})")
+    if INT8_FLAGS & flags:
+        return Choice("int8", "fastest here: no native bf16, int8 Linear kernels (AVX2)")
+    return Choice("fp32", "no native bf16 and no AVX2 for int8 kernels")
+
+
+def emulated_bf16_warning(choice: Choice) -> str | None:
+    """One line for a user who asked for bf16 on a CPU that emulates it."""
+    if choice.precision == "bf16" and "emulated" in choice.reason:
+        return ("bf16 is emulated on this CPU (no AVX512_BF16 or AMX): expect it to be several times slower than "
+                "fp32; --fast picks the fastest precision this CPU has")
+    return None
+
+
+class _CastModel:
+    """Runs the network in ``dtype`` while the sampler keeps float32 tensors."""
+
+    def __init__(self, model: torch.nn.Module, dtype: torch.dtype) -> None:
+        self.model, self.dtype = model.to(dtype), dtype
+
+    def __call__(self, x, t, cond, mask=None):
+        mask = None if mask is None else mask.to(self.dtype)
+        return self.model(x.to(self.dtype), t, cond.to(self.dtype), mask).float()
+
+
+def prepare(model: torch.nn.Module, precision: str):
+    """The callable network for ``precision`` (``fp32``, ``bf16`` or ``int8``; resolved already)."""
+    if precision == "fp32":
+        return model
+    if precision == "bf16":
+        return _CastModel(model, torch.bfloat16)
+    if precision == "int8":
+        from torch.ao.quantization import quantize_dynamic
+
+        with warnings.catch_warnings():  # torch.ao.quantization announces its move to torchao
+            warnings.simplefilter("ignore")
+            return quantize_dynamic(model, {torch.nn.Linear}, dtype=torch.qint8)
+    raise ValueError(f"unresolved precision {precision!r}")
+
+
+__all__ = ["Choice", "INT8_FLAGS", "NATIVE_BF16_FLAGS", "PRECISIONS", "candidates", "choose", "cpu_flags",
+           "emulated_bf16_warning", "fastest", "prepare"]
