@@ -68,6 +68,7 @@ class RigidParams:
     collision_detection_m: float = 0.03
     max_joint_speed_rad_s: float = 25.0
     catch_up_mps: float = 0.5
+    push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
 
 
@@ -101,9 +102,11 @@ class SeparatingCollisionLimit(mink.CollisionAvoidanceLimit):
     distance (``delta_d`` linearised by the pair's contact-normal Jacobian). So a pair may close
     at most ``gain`` of its margin over ``d_min`` in one solve, and a pair already closer than
     ``d_min`` (a clip that starts inside the other person or the floor) must open by ``gain``
-    of its violation. mink's own limit bounds the approach by ``gain (d - d_min) / dt``, a
-    velocity, which at a frame rate's dt allows metres per step, and never pushes a violating
-    pair back out; the pairs, broadphase and Jacobians are mink's."""
+    of its violation, at most ``push_speed_mps`` x ``dt``. mink's own limit bounds the approach by
+    ``gain (d - d_min) / dt``, a velocity, which at a frame rate's dt allows metres per step, and
+    never pushes a violating pair back out; the pairs, broadphase and Jacobians are mink's."""
+
+    push_speed_mps: float = 1.0
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         model, data = self.model, configuration.data
@@ -123,7 +126,11 @@ class SeparatingCollisionLimit(mink.CollisionAvoidanceLimit):
             # that ``row @ dq`` is the change of the distance either side of contact.
             change = normal_row if dist >= 0 else -normal_row
             rows.append(-change)
-            bounds.append(self.gain * (dist - self.minimum_distance_from_collisions))
+            # A pair already too close opens by gain of its violation, but by no more than
+            # ``push_speed_mps`` allows in this solve: a deep overlap that appears from one frame
+            # to the next is resolved over frames, not by throwing a body across the room.
+            bound = self.gain * (dist - self.minimum_distance_from_collisions)
+            bounds.append(max(bound, -self.push_speed_mps * dt))
         if not rows:
             return Constraint()
         return Constraint(G=np.array(rows), h=np.array(bounds))
@@ -267,11 +274,13 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         model, [(_geom_names(scene, p, hands=True), ["floor"]) for p in range(persons)],
         minimum_distance_from_collisions=-params.floor_tolerance_m,
         collision_detection_distance=params.collision_detection_m)]
+    limits[0].push_speed_mps = params.push_speed_mps
     if persons == 2:
         limits.append(SeparatingCollisionLimit(
             model, [(_geom_names(scene, 0, hands=False), _geom_names(scene, 1, hands=False))],
             minimum_distance_from_collisions=-params.penetration_tolerance_m,
             collision_detection_distance=params.collision_detection_m))
+        limits[-1].push_speed_mps = params.push_speed_mps
     balls = {model.joint(j).name: np.full(3, params.max_joint_speed_rad_s) for j in range(model.njnt)
              if int(model.jnt_type[j]) == 1}
     limits.append(mink.VelocityLimit(model, balls))
