@@ -93,7 +93,7 @@ def main() -> None:
         model = InterDenoiser(preset(name)).eval()
         inputs = (torch.zeros(2, min(args.frames, 120), 2 * model.config.input_dim), torch.zeros(2, dtype=torch.long),
                   torch.zeros(2, model.config.text_dim))
-        kept, _ = fastest(model, candidates(cpu_flags()), inputs)
+        kept = fastest(model, candidates(cpu_flags()), inputs)[0]
         print(f"{name:8s} {params:12,d} {fp32:8.2f} {seconds['bf16']:8.2f} {seconds['int8']:8.2f} "
               f"{fp32 / args.steps * 1000:13.1f} {fp32 / seconds['bf16']:11.2f}x {fp32 / seconds['int8']:11.2f}x "
               f"{fp32 / seconds[kept]:9.2f}x {kept:4s} (speed-ups)")

@@ -51,6 +51,6 @@ def test_auto_tries_only_what_the_cpu_runs_natively_and_keeps_the_fastest():
     model = torch.nn.Sequential(torch.nn.Linear(8, 8))
     for int8_seconds, picked in ((0.5, "int8"), (2.0, "fp32")):  # a fake clock: fp32 calls take 1 s
         ticks = iter(np.cumsum([0.0] + [1.0, 0.0] * 3 + [int8_seconds, 0.0] * 3))
-        name, seconds = fastest(model, ["fp32", "int8"], (torch.zeros(2, 8),), repeats=3,
+        name, seconds, _ = fastest(model, ["fp32", "int8"], (torch.zeros(2, 8),), repeats=3,
                                 clock=lambda ticks=ticks: float(next(ticks)))
         assert name == picked and seconds["fp32"] == 1.0 and seconds["int8"] == int8_seconds

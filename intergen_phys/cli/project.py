@@ -55,13 +55,12 @@ def _rest_lengths(path: str | None, strength: str) -> np.ndarray | None:
 
 
 def _contacts(clip, use_labels: bool) -> np.ndarray | None:
-    """The clip's toe contact labels ``(P, T, 2)`` (ankle or toe channel set), when it has features."""
+    """The clip's foot contact labels ``(P, T, 2)``, when it has features and they are wanted."""
     if not use_labels or clip.features is None:
         return None
-    from intergen_phys.motion.layout import CONTACT
+    from intergen_phys.physics.metrics import foot_contact_labels
 
-    channels = np.asarray(clip.features)[..., CONTACT] > 0.5  # L_ankle, L_foot, R_ankle, R_foot
-    return np.stack([channels[..., 0] | channels[..., 1], channels[..., 2] | channels[..., 3]], -1)
+    return foot_contact_labels(clip.features)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from intergen_phys.motion.skeleton import TOES
+from intergen_phys.physics.ground import runs
 
 
 @dataclass(frozen=True)
@@ -54,12 +55,6 @@ class Gait:
     swings: list[list[dict]]
     clearance_m: list[float | None]
     steps_per_m: list[float | None]
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    padded = np.concatenate([[False], mask, [False]])
-    edges = np.flatnonzero(padded[1:] != padded[:-1])
-    return list(zip(edges[::2], edges[1::2]))
 
 
 def travelling_frames(pelvis_xz: np.ndarray, fps: float, params: GaitParams = GaitParams()) -> np.ndarray:
@@ -94,7 +89,7 @@ def gait(joints: np.ndarray, fps: float, params: GaitParams = GaitParams()) -> G
                 else np.zeros(len(person))
             fast = speed > params.swing_speed_ratio * pelvis_speed + params.swing_speed_offset_mps
             height = person[:, toe, 1]
-            for start, stop in _runs(fast):
+            for start, stop in runs(fast):
                 if (stop - start) / fps < params.min_swing_s or not moving[start:stop].any():
                     continue
                 base = height[max(start - window, 0):stop + window].min()

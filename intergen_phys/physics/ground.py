@@ -97,7 +97,7 @@ def centre_of_mass(scene: Scene, poses: PoseResult) -> np.ndarray:
     return np.stack(out)
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """``(start, stop)`` of every run of True in a 1-D mask."""
     padded = np.concatenate([[False], mask, [False]])
     edges = np.flatnonzero(padded[1:] != padded[:-1])
@@ -140,7 +140,7 @@ def flights(lowest: np.ndarray, com: np.ndarray, fps: float, params: GroundParam
     found: list[list[dict]] = []
     for p in range(lowest.shape[0]):
         found.append([])
-        for start, stop in _runs(airborne[p]):
+        for start, stop in runs(airborne[p]):
             frames = stop - start
             residual = flight_residual(com[p, :, 2], start, stop, fps)
             explained = (frames + 1) / fps <= params.max_flight_s and residual <= params.ballistic_residual_m
@@ -205,7 +205,7 @@ def stances(scene: Scene, poses: PoseResult, pelvis_xy: np.ndarray, lowest: np.n
         over_foot = np.linalg.norm(np.diff(pelvis_xy[person][:, None] - feet_xy, axis=0), axis=-1) * fps
         pairs = on[1:] & on[:-1]
         for side in range(2):
-            for start, stop in _runs(pairs[:, side]):
+            for start, stop in runs(pairs[:, side]):
                 if stop - start + 1 < params.min_stance_frames:
                     continue
                 median = float(np.median(slip[start:stop, side]) * fps)

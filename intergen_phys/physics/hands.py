@@ -122,12 +122,13 @@ def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -
     frames = poses.geom_xpos.shape[0]
     out: list[HandContact] = []
     hands = [scene.geom_ids(p, HAND_SEGMENTS) for p in range(scene.persons)]
+    posed = {int(g): hand_poses(scene, poses, g) for person_hands in hands for g in person_hands}
     for person in range(scene.persons):
         other = 1 - person
         body = np.array([g for g in np.flatnonzero(scene.geom_person == other) if g not in hands[other]])
         body_caps = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, body)
         for geom in hands[person]:
-            mine = hand_poses(scene, poses, geom)
+            mine = posed[int(geom)]
             reach = np.linalg.norm(mine.tips[:, 0] - mine.wrist, axis=-1).max() + mine.radius + reach_margin
             p, q, r = body_caps
             straight = capsule_distance(mine.wrist[:, None], mine.tips[:, 0, None], mine.radius, p, q, r)  # (T, G)
@@ -144,7 +145,7 @@ def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -
             if person == 1:
                 continue  # hand-hand pairs once, from person 0's side
             for other_geom in hands[other]:
-                theirs = hand_poses(scene, poses, other_geom)
+                theirs = posed[int(other_geom)]
                 distance = capsule_distance(mine.wrist, mine.tips[:, 0], mine.radius, theirs.wrist,
                                             theirs.tips[:, 0], theirs.radius)
                 depth = np.zeros(frames)

@@ -360,11 +360,17 @@ def floor_foot_contact(scene: Scene, poses: PoseResult, params: MetricParams) ->
     return out
 
 
-def foot_contact_agreement(features: np.ndarray, physics_contact: np.ndarray) -> float:
-    """Fraction of (person, frame, foot) where the clip's contact channels (ankle or toe set)
-    equal MuJoCo's foot-floor contact; the representation's last frame carries none."""
+def foot_contact_labels(features: np.ndarray) -> np.ndarray:
+    """Per person, frame and foot ``(P, T, 2)``: the clip's contact channels say the foot is down
+    (its ankle or its toe channel set)."""
     channels = np.asarray(features)[..., CONTACT] > 0.5  # L_ankle, L_foot, R_ankle, R_foot
-    clip_contact = np.stack([channels[..., 0] | channels[..., 1], channels[..., 2] | channels[..., 3]], -1)
+    return np.stack([channels[..., 0] | channels[..., 1], channels[..., 2] | channels[..., 3]], -1)
+
+
+def foot_contact_agreement(features: np.ndarray, physics_contact: np.ndarray) -> float:
+    """Fraction of (person, frame, foot) where the clip's contact channels (:func:`foot_contact_labels`)
+    equal MuJoCo's foot-floor contact; the representation's last frame carries none."""
+    clip_contact = foot_contact_labels(features)
     return float((clip_contact[:, :-1] == physics_contact[:, :-1]).mean())
 
 

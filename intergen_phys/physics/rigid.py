@@ -40,8 +40,8 @@ from mink.limits.collision_avoidance_limit import compute_contact_normal_jacobia
 from mink.limits.limit import Constraint
 
 from intergen_phys.motion.skeleton import ANKLES, JOINT_NAMES, NUM_JOINTS, TOES, WRISTS
-from intergen_phys.physics.frame import to_yup, to_zup
-from intergen_phys.physics.retarget import retarget
+from intergen_phys.physics.frame import to_zup
+from intergen_phys.physics.retarget import joints_from_bodies, retarget
 from intergen_phys.physics.scene import HAND_SEGMENTS, PREFIXES, Scene
 
 HEAD = 15
@@ -229,14 +229,16 @@ def _violated(limits: list, configuration: mink.Configuration) -> bool:
     return False
 
 
-def _body_positions(scene: Scene, qpos: np.ndarray) -> np.ndarray:
-    """MuJoCo body positions ``(T, nbody, 3)`` (Z-up) of a ``qpos`` sequence."""
-    out = np.empty((qpos.shape[0], scene.model.nbody, 3))
+def _body_poses(scene: Scene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo body positions ``(T, nbody, 3)`` (Z-up) and orientations ``(T, nbody, 4)`` (w, x, y, z)
+    of a ``qpos`` sequence, by ``mj_kinematics`` alone."""
+    xpos = np.empty((qpos.shape[0], scene.model.nbody, 3))
+    xquat = np.empty((qpos.shape[0], scene.model.nbody, 4))
     for t, q in enumerate(qpos):
         scene.data.qpos[:] = q
         mujoco.mj_kinematics(scene.model, scene.data)
-        out[t] = scene.data.xpos
-    return out
+        xpos[t], xquat[t] = scene.data.xpos, scene.data.xquat
+    return xpos, xquat
 
 
 def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
@@ -288,11 +290,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     constraints = [mink.DofFreezingTask(model, dof_indices=sorted(set(frozen) | set(leaves)))]
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
-    ankle_quat = np.empty((frames, len(ankle_bodies), 4))
-    for t in range(frames):
-        scene.data.qpos[:] = target_q[t]
-        mujoco.mj_kinematics(model, scene.data)
-        ankle_quat[t] = scene.data.xquat[ankle_bodies]
+    ankle_quat = _body_poses(scene, target_q)[1][:, ankle_bodies]
 
     dt = 1.0 / (fps * params.iterations_per_frame)
     out_q = np.empty_like(target_q)
@@ -326,6 +324,5 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
             if k + 1 >= params.iterations_per_frame and not _violated(limits, configuration):
                 break
         out_q[t] = configuration.q
-    body = _body_positions(scene, out_q)
-    out = np.stack([to_yup(body[:, scene.joint_body[p]]) for p in range(persons)])
+    out = joints_from_bodies(scene, _body_poses(scene, out_q)[0])
     return RigidResult(out, planted, out_q)

@@ -27,6 +27,7 @@ MuJoCo is Z-up; this module converts the skeleton with :mod:`.frame` and nothing
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 
 import mujoco
@@ -238,8 +239,9 @@ class Scene:
         hand = np.isin(geom_pairs, self.hand_geoms).any(axis=1)
         return self.between_persons(geom_pairs) & ~hand
 
-    @property
+    @cached_property
     def hand_geoms(self) -> np.ndarray:
+        """Every person's hand geom ids (looked up once: the audit asks per measure, several times)."""
         return np.concatenate([self.geom_ids(p, HAND_SEGMENTS) for p in range(self.persons)])
 
     def geom_ids(self, person: int, segments: tuple[str, ...]) -> np.ndarray:

@@ -68,15 +68,15 @@ def candidates(flags: frozenset[str]) -> list[str]:
 
 
 def fastest(model: torch.nn.Module, names: list[str], inputs: tuple, repeats: int = 3,
-            clock=time.perf_counter) -> tuple[str, dict[str, float]]:
+            clock=time.perf_counter) -> tuple[str, dict[str, float], dict]:
     """The fastest of ``names`` for ``model`` on ``inputs`` (one network call, best of ``repeats``
-    after a warm-up) and the seconds each took: whichever is quickest on this CPU and this model,
-    so ``auto`` is never slower than fp32 by more than the timing's noise (int8 loses on small
-    models, where quantising the activations costs more than the products save)."""
-    seconds = {}
+    after a warm-up), the seconds each took and the prepared networks: whichever is quickest on
+    this CPU and this model, so ``auto`` is never slower than fp32 by more than the timing's noise
+    (int8 loses on small models, where quantising the activations costs more than the products save)."""
+    seconds, nets = {}, {}
     with torch.inference_mode():
         for name in names:
-            net = prepare(model, name)
+            nets[name] = net = prepare(model, name)
             net(*inputs)
             best = float("inf")
             for _ in range(repeats):
@@ -84,7 +84,21 @@ def fastest(model: torch.nn.Module, names: list[str], inputs: tuple, repeats: in
                 net(*inputs)
                 best = min(best, clock() - began)
             seconds[name] = best
-    return min(seconds, key=seconds.get), seconds
+    return min(seconds, key=seconds.get), seconds, nets
+
+
+def resolve(requested: str, model: torch.nn.Module, inputs: tuple) -> tuple[Choice, object]:
+    """The :class:`Choice` for ``requested`` and the network to call: ``auto`` times the
+    :func:`candidates` of this CPU on ``inputs`` (the model at a sampling batch), the others
+    follow :func:`choose`."""
+    flags = cpu_flags()
+    choice = choose(requested, flags)
+    if requested != "auto":
+        return choice, prepare(model, choice.precision)
+    name, seconds, nets = fastest(model, candidates(flags), inputs)
+    timings = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in seconds.items())
+    frames = inputs[0].shape[1]
+    return Choice(name, f"fastest here of one network call at {frames} frames: {timings}"), nets[name]
 
 
 def choose(requested: str, flags: frozenset[str] | None = None) -> Choice:
@@ -143,4 +157,4 @@ def prepare(model: torch.nn.Module, precision: str):
 
 
 __all__ = ["Choice", "INT8_FLAGS", "NATIVE_BF16_FLAGS", "PRECISIONS", "candidates", "choose", "cpu_flags",
-           "emulated_bf16_warning", "fastest", "prepare"]
+           "emulated_bf16_warning", "fastest", "prepare", "resolve"]

@@ -12,7 +12,7 @@ the same call; another batch split changes only float rounding, ~1e-7 m).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -32,8 +32,7 @@ from intergen_phys.sampling.controls import Controls, WindowPlan, plan_window
 from intergen_phys.sampling.loop import X0Edit, ddim_loop
 from intergen_phys.sampling.output_check import check_motion
 from intergen_phys.sampling.physics_hook import ProjectionHook
-from intergen_phys.sampling.precision import choose as choose_precision
-from intergen_phys.sampling.precision import prepare as prepare_network
+from intergen_phys.sampling.precision import resolve as resolve_precision
 from intergen_phys.sampling.projection import Projection
 from intergen_phys.text import TextEncoder, build_text_encoder, check_prompts
 
@@ -101,18 +100,11 @@ class Sampler:
         self.normalizer: Normalizer = loaded.normalizer
         model = loaded.model.to(self.device).eval()
         requested = precision or ("bf16" if dtype == torch.bfloat16 else "fp32")
-        self.precision = choose_precision(requested)
-        if requested == "auto":  # time the candidates on this model and this CPU, keep the fastest
-            from intergen_phys.sampling.precision import Choice, candidates, cpu_flags, fastest
-
-            frames = min(self.window, 120)
-            example = (torch.zeros(2, frames, 2 * FEATURE_DIM, device=self.device),
-                       torch.zeros(2, dtype=torch.long, device=self.device),
-                       torch.zeros(2, loaded.config.text_dim, device=self.device))
-            name, seconds = fastest(model, candidates(cpu_flags()), example)
-            timings = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in seconds.items())
-            self.precision = Choice(name, f"fastest here of one network call at {frames} frames: {timings}")
-        self.net: Callable = prepare_network(model, self.precision.precision)
+        # ``auto`` times one call at a sampling batch: both persons and the guided pair, a window.
+        example = (torch.zeros(2, min(self.window, 120), 2 * FEATURE_DIM, device=self.device),
+                   torch.zeros(2, dtype=torch.long, device=self.device),
+                   torch.zeros(2, loaded.config.text_dim, device=self.device))
+        self.precision, self.net = resolve_precision(requested, model, example)
         self.dtype = torch.bfloat16 if self.precision.precision == "bf16" else torch.float32
 
     @classmethod
