@@ -158,3 +158,8 @@ def test_the_project_command_projects_finished_clips_and_reports_bad_ones(tmp_pa
     assert main(["project", str(folder / "walk.npz"), "--out", str(out), "--force", "--strength", "kinematic",
                  "--rest", str(folder / "walk.npz")]) == EXIT_BAD_INPUT
     assert "--rest" in capsys.readouterr().err
+    # nothing readable: bad input, one line, nothing written
+    assert main(["project", str(tmp_path / "missing.npz"), "--out", str(tmp_path / "none")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "nothing could be projected" in err and err.count("error:") == 1
+    assert not (tmp_path / "none").exists() or not any((tmp_path / "none").iterdir())
