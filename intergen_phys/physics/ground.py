@@ -104,13 +104,20 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2]))
 
 
-def ballistic_residual(height: np.ndarray, fps: float) -> float:
-    """RMS residual (m) of the best fit ``z0 + v0 t - g t^2 / 2`` to heights ``(n,)`` at ``fps``."""
+def ballistic_fit(height: np.ndarray, fps: float) -> tuple[np.ndarray, float]:
+    """The best fit ``z0 + v0 t - g t^2 / 2`` to heights ``(n,)`` (m) at ``fps``: the fitted
+    heights ``(n,)`` (m) and the RMS residual (m)."""
     t = np.arange(len(height)) / fps
     target = height + 0.5 * GRAVITY_MPS2 * t**2  # what is left must be linear in t
     design = np.stack([np.ones_like(t), t], axis=1)
     coef, *_ = np.linalg.lstsq(design, target, rcond=None)
-    return float(np.sqrt(np.mean((design @ coef - target) ** 2)))
+    fitted = design @ coef - 0.5 * GRAVITY_MPS2 * t**2
+    return fitted, float(np.sqrt(np.mean((fitted - height) ** 2)))
+
+
+def ballistic_residual(height: np.ndarray, fps: float) -> float:
+    """RMS residual (m) of the best fit ``z0 + v0 t - g t^2 / 2`` to heights ``(n,)`` at ``fps``."""
+    return ballistic_fit(height, fps)[1]
 
 
 @dataclass
@@ -122,15 +129,26 @@ class Flights:
     flights: list[list[dict]]  # per person: start, frames, max height, residual, explained
 
 
-def flight_residual(com_z: np.ndarray, start: int, stop: int, fps: float) -> float:
-    """The smallest ballistic residual (m) of the flight ``start:stop`` of COM heights ``(T,)`` over
-    the variants of the module docstring (with its supported neighbours, airborne frames alone,
-    less one frame at an end); 0 when no variant has 3 frames."""
+def flight_fit(com_z: np.ndarray, start: int, stop: int, fps: float) -> tuple[int, np.ndarray, float]:
+    """The variant of the module docstring (with its supported neighbours, airborne frames alone,
+    less one frame at an end) that fits the flight ``start:stop`` of COM heights ``(T,)`` best:
+    its first frame, its fitted heights (m) and its RMS residual (m); ``(start, [], 0.0)`` when
+    no variant has 3 frames."""
     trim = max(1, int(round(fps / 30.0)))
     spans = [(max(start - 1, 0), min(stop + 1, len(com_z))), (start, stop), (start + trim, stop),
              (start, stop - trim), (start + trim, stop - trim)]
-    residuals = [ballistic_residual(com_z[a:b], fps) for a, b in spans if b - a >= 3]
-    return min(residuals) if residuals else 0.0
+    best = (start, np.zeros(0), 0.0)
+    for a, b in spans:
+        if b - a >= 3:
+            fitted, residual = ballistic_fit(com_z[a:b], fps)
+            if not best[1].size or residual < best[2]:
+                best = (a, fitted, residual)
+    return best
+
+
+def flight_residual(com_z: np.ndarray, start: int, stop: int, fps: float) -> float:
+    """The smallest ballistic residual (m) of the flight ``start:stop`` (:func:`flight_fit`)."""
+    return flight_fit(com_z, start, stop, fps)[2]
 
 
 def flights(lowest: np.ndarray, com: np.ndarray, fps: float, params: GroundParams = GroundParams()) -> Flights:

@@ -175,9 +175,15 @@ class MetricParams:
 
 @dataclass
 class ClipMetrics:
+    """One clip's metrics, its per-frame traces, its flags, and the MuJoCo scene and poses they
+    were measured on (the report page draws those bodies)."""
+
     metrics: dict
     per_frame: dict = field(repr=False)
     flags: list[str] = field(default_factory=list)
+    scene: Scene | None = field(default=None, repr=False)
+    poses: PoseResult | None = field(default=None, repr=False)
+    contacts: PersonContacts | None = field(default=None, repr=False)
 
 
 JITTER_SPEED_OFFSET_MPS = 0.5
@@ -227,13 +233,17 @@ def _contact_events(frames: np.ndarray, pairs_per_frame: list[set[str]]) -> list
 @dataclass
 class PersonContacts:
     """Person-person contacts per frame: deepest penetration (m), whether the persons are within
-    the contact distance, the body pairs deeper than the tolerance (with their depth), and the
-    near pairs per frame."""
+    the contact distance, the body pairs deeper than the tolerance (with their depth), the
+    near pairs per frame, and every contact judged: its frame, geom pair ``(C, 2)`` and distance
+    (m, negative inside; a hand's as :mod:`.hands` judges it)."""
 
     depth: np.ndarray
     near: np.ndarray
     pair_depth: dict[str, float]
     near_pairs: list[set[str]]
+    frame: np.ndarray
+    geoms: np.ndarray
+    distance: np.ndarray
 
 
 def person_contacts(scene: Scene, poses: PoseResult, hands: list[HandContact], params: MetricParams
@@ -267,7 +277,7 @@ def person_contacts(scene: Scene, poses: PoseResult, hands: list[HandContact], p
     for i, j, d in zip(a[deep], b[deep], -dist[deep]):
         key = key_of(i, j)
         pair_depth[key] = max(pair_depth.get(key, 0.0), float(d))
-    return PersonContacts(depth, near, pair_depth, near_pairs)
+    return PersonContacts(depth, near, pair_depth, near_pairs, t, np.stack([a, b], axis=1), dist)
 
 
 def summed_penetration(scene: Scene, poses: PoseResult, hands: list[HandContact]) -> np.ndarray:
@@ -417,7 +427,8 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     skate_frame, feet = foot_skate(scene, poses, params)
     physics_contact = floor_foot_contact(scene, poses, params)
     agreement = None if features is None else foot_contact_agreement(features, physics_contact)
-    flights = ground.flights(lowest, ground.centre_of_mass(scene, poses), fps, params.ground)
+    com = ground.centre_of_mass(scene, poses)
+    flights = ground.flights(lowest, com, fps, params.ground)
     stances = ground.stances(scene, poses, to_zup(joints[:, :, 0])[..., :2], lowest, fps, params.ground)
     slip_mps, slip_relative = _worst_foot(stances.stances)
     bone_std = bone_lengths(joints).std(axis=1)  # (P, 21)
@@ -466,8 +477,8 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
                  "skate_m": skate_frame, "physics_foot_contact": physics_contact,
                  "airborne": flights.airborne, "unsupported": flights.unsupported, "bearing": stances.bearing,
                  "flights": flights.flights, "stances": stances.stances, "travelling": np.stack(steps.travelling),
-                 "swings": steps.swings}
-    return ClipMetrics(m, per_frame, flags(m, params))
+                 "swings": steps.swings, "com_height_m": com[..., 2], "pelvis_accel_mps2": accel_norm[..., 0]}
+    return ClipMetrics(m, per_frame, flags(m, params), scene, poses, contacts)
 
 
 def flags(metrics: dict, params: MetricParams | None = None) -> list[str]:
