@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-kernels test-slow lint venv clean mutation
+.PHONY: demo test test-kernels test-slow test-browser lint venv clean mutation
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -38,6 +38,12 @@ test-kernels: $(STAMP)
 test-slow: $(STAMP)
 	# pytest exits 5 when no test carries the marker yet; that is not a failure.
 	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q -m slow || [ $$? -eq 5 ]
+
+# The report page in headless Chromium (Debian's chromium package, which CI installs; the tests skip
+# with the reason without it). Playwright drives the system browser: it downloads none.
+test-browser: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[browser]'
+	HF_HUB_OFFLINE=1 $(BIN)/python -m pytest -q -m browser -p no:cacheprovider
 
 # Mutation testing (outside `make test`): plant one-line bugs in the physics, audit and projection
 # modules (pyproject [tool.mutmut]) and report how many the tests catch.

@@ -53,8 +53,12 @@ CRASH_ON = "INTERGEN_PHYS_TEST_CRASH_ON"
 DELAY = "INTERGEN_PHYS_TEST_DELAY_S"
 
 
-def _audit_one(args: tuple[Item, MetricParams, Path | None]) -> tuple[str, dict | None, str | None]:
-    item, params, plot_dir = args
+#: Key of the report page's payload in a worker's result (the driver writes it and drops it).
+VIEW_KEY = "_view"
+
+
+def _audit_one(args: tuple[Item, MetricParams, Path | None, bool]) -> tuple[str, dict | None, str | None]:
+    item, params, plot_dir, with_view = args
     if os.environ.get(CRASH_ON) == item.name:
         os._exit(70)
     if os.environ.get(DELAY):
@@ -68,8 +72,13 @@ def _audit_one(args: tuple[Item, MetricParams, Path | None]) -> tuple[str, dict 
             from intergen_phys.viz import plot_metrics
 
             plot_metrics(result, plot_dir / f"{item.name.replace('/', '__')}.png", title=item.name)
-        return item.name, {**result.metrics, "flags": result.flags,
-                           "verdict": verdict(result.metrics, result.flags, params.thresholds)}, None
+        metrics = {**result.metrics, "flags": result.flags,
+                   "verdict": verdict(result.metrics, result.flags, params.thresholds)}
+        if with_view:  # built where the scene is (a worker), written by the driver (a Ray node has other disks)
+            from intergen_phys.page.payload import clip_payload
+
+            metrics[VIEW_KEY] = clip_payload(item.name, clip, result, params)
+        return item.name, metrics, None
     except IntergenPhysError as err:
         return item.name, None, str(err)
     except (ValueError, OSError, KeyError) as err:  # malformed data deep in a loader
@@ -123,14 +132,16 @@ class AuditInterrupted(KeyboardInterrupt):
 
 def run_audit(paths: Sequence[str | Path] | str | Path, params: MetricParams | None = None, workers: int = 1,
               shard: tuple[int, int] | None = None, plot_dir: str | Path | None = None, progress: bool = True,
-              ray_address: str | None = None, resume: dict | None = None) -> dict:
+              ray_address: str | None = None, resume: dict | None = None, view_dir: str | Path | None = None
+              ) -> dict:
     """Audit everything under ``paths``; returns the report dict (see :func:`write_report`).
 
     ``workers > 1`` runs the clips in local processes; ``ray_address`` (``local``, ``auto`` or
     a cluster address) as Ray tasks instead (:mod:`intergen_phys.audit.backends`). Results
     are the same whichever runs them. ``resume``: an earlier (partial) report of the same inputs and
     parameters; its clips are kept and only the others audited. Ctrl-C raises
-    :class:`AuditInterrupted` carrying the partial report.
+    :class:`AuditInterrupted` carrying the partial report. ``view_dir``: write each clip's report-page
+    payload there as it finishes (:mod:`intergen_phys.page`; ``report.html`` is made from them).
     """
     from intergen_phys.audit import backends
 
@@ -154,7 +165,8 @@ def run_audit(paths: Sequence[str | Path] | str | Path, params: MetricParams | N
     plot_dir = None if plot_dir is None else Path(plot_dir)
     if plot_dir is not None:
         plot_dir.mkdir(parents=True, exist_ok=True)
-    jobs = [(it, params, plot_dir) for it in items]
+    view_dir = None if view_dir is None else Path(view_dir)
+    jobs = [(it, params, plot_dir, view_dir is not None) for it in items]
     name_of = lambda job: job[0].name  # noqa: E731
     bar = tqdm(total=len(jobs), desc="audit", disable=not progress or not jobs, unit="clip")
     sources = {it.name: list(it.paths) for it in items}
@@ -182,8 +194,13 @@ def run_audit(paths: Sequence[str | Path] | str | Path, params: MetricParams | N
                 bar.update(1)
                 if metrics is None:
                     bad[name] = reason
-                else:
-                    clips[name] = {**metrics, "source": sources.get(name)}
+                    continue
+                view = metrics.pop(VIEW_KEY, None)
+                if view is not None:
+                    from intergen_phys.page.html import write_view
+
+                    write_view(view_dir, name, view)
+                clips[name] = {**metrics, "source": sources.get(name)}
     except KeyboardInterrupt:
         bar.close()
         raise AuditInterrupted(report_of(partial=True)) from None

@@ -16,6 +16,7 @@ from intergen_phys.cli.common import (
     wrote,
 )
 from intergen_phys.errors import IntergenPhysError
+from intergen_phys.page import VIEW_FOLDER
 
 
 def register(sub) -> None:
@@ -41,6 +42,9 @@ def register(sub) -> None:
     p.add_argument("--gate-tolerance", type=float, default=0.0,
                    help="rise of a rate allowed even when significant (default 0)")
     p.add_argument("--plots", action="store_true", help="write a PNG per clip to OUT/plots/")
+    p.add_argument("--no-html", action="store_true",
+                   help="skip OUT/report.html (the page: clip table, a 3D player of each clip, traces) and the "
+                        "per-clip data it is made of (OUT/view/)")
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                    help="run the clips as Ray tasks: alone, on a Ray instance started here with --workers CPUs; "
                         "with an address (auto, ray://host:10001, host:6379), on that cluster (the ray extra)")
@@ -49,7 +53,7 @@ def register(sub) -> None:
 
 
 def audit(args: argparse.Namespace) -> int:
-    from intergen_phys.audit import gate, parse_shard, run_audit, write_report
+    from intergen_phys.audit import gate, parse_shard, run_audit
     from intergen_phys.audit.gate import baseline_rates, check_options, read_report
     from intergen_phys.audit.runner import AuditInterrupted
     from intergen_phys.threads import at_most_usable_cores
@@ -75,7 +79,7 @@ def audit(args: argparse.Namespace) -> int:
         raise IntergenPhysError("--out is required: the folder for report.json, report.csv and report.md")
     out = check_output_folder(args.out)
     if resumed is None:
-        refuse_existing([out / "report.json"], args.force)
+        refuse_existing([out / "report.json", *([] if args.no_html else [out / "report.html"])], args.force)
     check_options(args.gate_alpha, args.gate_tolerance)
     baseline = baseline_rates(args.gate) if args.gate else None  # a bad baseline fails before the audit runs
     if args.paths[0] == "merge" and not Path("merge").exists():
@@ -85,14 +89,17 @@ def audit(args: argparse.Namespace) -> int:
             raise IntergenPhysError("audit merge takes reports: --shard, --workers, --plots and --ray go with an "
                                     "audit")
         report = merge_report_files(args.paths[1:])
+        view_dirs = [(Path(p) if Path(p).is_dir() else Path(p).parent) / VIEW_FOLDER for p in args.paths[1:]]
     else:
         try:
             report = run_audit(args.paths, workers=args.workers, shard=shard,
-                               plot_dir=out / "plots" if args.plots else None, ray_address=args.ray, resume=resumed)
+                               plot_dir=out / "plots" if args.plots else None, ray_address=args.ray, resume=resumed,
+                               view_dir=None if args.no_html else out / VIEW_FOLDER)
+            view_dirs = [out / VIEW_FOLDER]
         except AuditInterrupted as stopped:
             partial = stopped.report
             if partial["clips"]:
-                for path in write_report(partial, out):
+                for path in _write_all(partial, out, [out / VIEW_FOLDER], args.no_html):
                     wrote(path, "partial")
                 print(f"interrupted after {len(partial['clips'])} clip(s), "
                       f"{len(partial['partial']['remaining'])} left: finish with intergen-phys audit --resume {out}",
@@ -110,7 +117,7 @@ def audit(args: argparse.Namespace) -> int:
         raise IntergenPhysError(f"nothing could be audited in {', '.join(args.paths)}")
     failures = gate(report, baseline, args.gate_tolerance, args.gate_alpha) if baseline is not None else []
     report["gate"] = {"baseline": args.gate, "failures": failures} if args.gate else None
-    files = write_report(report, out)
+    files = _write_all(report, out, view_dirs, args.no_html)
     if args.plots:
         files += sorted((out / "plots").glob("*.png"))
     rates = report["summary"]["artifact_rates"]
@@ -123,3 +130,15 @@ def audit(args: argparse.Namespace) -> int:
     if failures:
         return EXIT_GATE
     return EXIT_PARTIAL if report["bad"] else EXIT_OK
+
+
+def _write_all(report: dict, out: Path, view_dirs: list[Path], no_html: bool) -> list[Path]:
+    """The report files, and the page from the payloads in ``view_dirs`` unless ``no_html``."""
+    from intergen_phys.audit import write_report
+
+    files = write_report(report, out)
+    if not no_html:
+        from intergen_phys.page.html import write_report_page
+
+        files.append(write_report_page(report, out / "report.html", view_dirs))
+    return files

@@ -52,12 +52,15 @@ def demo(args: argparse.Namespace) -> int:
     reaction to a real captured partner, audit them, render the projected one, and say where
     everything is."""
     out = check_output_folder(args.out)
-    refuse_existing([out / name for name in ("plain.npz", "projected.npz", "reaction.npz", "report.json")],
+    refuse_existing([out / name for name in ("plain.npz", "projected.npz", "reaction.npz", "report.json",
+                                             "report.html")],
                     args.force)
     projection = projection_from_args(args)
     held = _held_partner(args.partner, args.partner_person) if args.partner else None  # read before the model
 
     from intergen_phys.audit import run_audit, write_report
+    from intergen_phys.page import VIEW_FOLDER
+    from intergen_phys.page.html import write_report_page
     from intergen_phys.sampling.controls import Controls
     from intergen_phys.sampling.sampler import Sampler
     from intergen_phys.viz import render_clip
@@ -71,8 +74,9 @@ def demo(args: argparse.Namespace) -> int:
         reaction = sampler.sample([args.partner_prompt], frames=held.joints.shape[0], seed=args.seed,
                                   projection=projection, controls=Controls(held=held))[0]
         paths["reaction"] = reaction.save(out / "reaction.npz")
-    report = run_audit(list(paths.values()), plot_dir=out / "plots", progress=False)
+    report = run_audit(list(paths.values()), plot_dir=out / "plots", progress=False, view_dir=out / VIEW_FOLDER)
     files = write_report(report, out)
+    page = write_report_page(report, out / "report.html", [out / VIEW_FOLDER], title="intergen-phys demo")
     strength = projection.params.strength if projection is not None else "none"
     print(f"prompt: {args.prompt!r}  seed {args.seed}, {args.frames} frames; plain = the model's own output, "
           f"projected = the same noise with the physics projection {schedule_of(args)} ({strength})")
@@ -100,6 +104,7 @@ def demo(args: argparse.Namespace) -> int:
     print("outputs:")
     for path in outputs:
         print(f"  {path}")
+    print(f"the report page (open it in a browser): {page.resolve().as_uri()}")
     return EXIT_OK
 
 

@@ -1,11 +1,14 @@
-"""``intergen-phys render`` and ``intergen-phys export-scene``: looking at a clip."""
+"""``intergen-phys view``, ``render`` and ``export-scene``: looking at clips."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+import tempfile
 
 from intergen_phys.cli.common import (
     EXIT_OK,
+    EXIT_PARTIAL,
     add_force_option,
     check_output_file,
     check_output_folder,
@@ -18,6 +21,15 @@ from intergen_phys.errors import IntergenPhysError
 
 
 def register(sub) -> None:
+    p = sub.add_parser("view", help="write the report page (3D player, traces, table) for clips, without an audit "
+                                    "report: a quick look")
+    p.add_argument("clips", nargs="+", help="clips (.npz), folders, BVH files (in pairs), InterHuman person1 .npy: "
+                                            "what `audit` takes")
+    p.add_argument("--out", required=True, help="the page, OUT.html (one self-contained file; open it in a browser)")
+    p.add_argument("--title", default="Quick look", help="the page's title (default 'Quick look')")
+    add_force_option(p)
+    p.set_defaults(func=view)
+
     p = sub.add_parser("render", help="animate a clip (MuJoCo offscreen, matplotlib fallback)")
     p.add_argument("clip", help="a clip or any single convertible input")
     p.add_argument("--out", required=True, help="OUT.mp4 or OUT.gif")
@@ -34,6 +46,26 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="folder; writes scene.xml")
     add_force_option(p)
     p.set_defaults(func=export_scene)
+
+
+def view(args: argparse.Namespace) -> int:
+    """The clips measured as the audit measures them (flags included), shown on one page; no
+    report files are written."""
+    out = check_output_file(args.out, (".html", ".htm"))
+    refuse_existing([out], args.force)
+    from intergen_phys.audit import run_audit
+    from intergen_phys.page.html import write_report_page
+
+    with tempfile.TemporaryDirectory(prefix="intergen-phys-view-") as views:
+        report = run_audit(args.clips, view_dir=views)
+        if not report["clips"]:
+            raise IntergenPhysError(f"nothing could be read in {', '.join(args.clips)}"
+                                    + (f": {next(iter(report['bad'].values()))}" if len(report["bad"]) == 1 else ""))
+        for name, reason in report["bad"].items():
+            print(f"bad item {name}: {reason}", file=sys.stderr)
+        path = write_report_page(report, out, [views], title=args.title)
+    wrote(path, f"{len(report['clips'])} clip(s); open it in a browser: {path.resolve().as_uri()}")
+    return EXIT_PARTIAL if report["bad"] else EXIT_OK
 
 
 def render(args: argparse.Namespace) -> int:
