@@ -163,3 +163,50 @@ def test_the_project_command_projects_finished_clips_and_reports_bad_ones(tmp_pa
     err = capsys.readouterr().err
     assert "nothing could be projected" in err and err.count("error:") == 1
     assert not (tmp_path / "none").exists() or not any((tmp_path / "none").iterdir())
+
+
+def test_a_foot_twist_flip_of_the_retargeting_is_not_followed():
+    from scipy.spatial.transform import Rotation
+
+    from intergen_phys.physics.rigid import continuous_twist
+
+    axis = np.array([[0.89, 0.2, -0.41]])
+    smooth = Rotation.from_rotvec(np.linspace(0, 0.6, 20)[:, None] * [[0.0, 0.0, 1.0]])
+    quat = smooth.as_quat()[:, [3, 0, 1, 2]][:, None]  # (T, 1, 4) w, x, y, z
+    flipped = quat.copy()
+    half = Rotation.from_rotvec(np.pi * axis[0] / np.linalg.norm(axis[0]))
+    for t in range(6, 11):  # the minimal rotation's half turn about the foot axis, for 5 frames
+        flipped[t, 0] = (Rotation.from_quat(quat[t, 0, [1, 2, 3, 0]]) * half).as_quat()[[3, 0, 1, 2]]
+
+    def turns(q):
+        return 2 * np.degrees(np.arccos(np.clip(np.abs((q[1:] * q[:-1]).sum(-1)), 0, 1)))
+
+    assert turns(flipped).max() > 170
+    out = continuous_twist(flipped, axis)
+    assert turns(out).max() < 5  # the input's own turn per frame: 1.8 degrees
+    assert np.allclose(np.abs((out * quat).sum(-1)), 1.0, atol=1e-9)  # the same orientations up to sign
+    assert np.array_equal(continuous_twist(quat, axis), quat)
+
+
+@pytest.fixture(scope="module")
+def sampled_walk():
+    """A shipped-model sample whose rigid projection used to swing a leg 0.75 m out and back in one
+    frame (a foot-twist flip of the retargeting) and jump person 2's pelvis 0.41 m (its root
+    catching up with the clip's in one frame after a pinned foot let go)."""
+    from intergen_phys.sampling.sampler import Sampler
+
+    clip = Sampler.from_checkpoint().sample(["two people walk toward each other and stop face to face"],
+                                            frames=120, seed=7)[0]
+    return clip, project(clip.joints, clip.fps, RIGID).joints
+
+
+def test_the_root_travels_at_most_the_clips_pelvis_travel_plus_the_catch_up(sampled_walk):
+    clip, out = sampled_walk
+    slack = RIGID.rigid.root_catch_up_mps / clip.fps
+    allowed = np.abs(np.diff(clip.joints[:, :, 0], axis=1)) + slack
+    assert (np.abs(np.diff(out[:, :, 0], axis=1)) <= allowed + 1e-6).all()
+    # No joint jumps far beyond the clip's largest frame-to-frame move (0.147 m; measured 0.241 m:
+    # a knee, where the retargeting's foot twist swings 80 degrees a frame for two frames; before
+    # these limits 0.75 m).
+    step = lambda j: np.linalg.norm(np.diff(j, axis=1), axis=-1).max()  # noqa: E731
+    assert step(out) < 2.0 * step(clip.joints)

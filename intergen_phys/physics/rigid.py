@@ -21,8 +21,11 @@ subject to (mink limits):
 * no floor penetration beyond ``floor_tolerance_m``, no person-person penetration beyond
   ``penetration_tolerance_m`` (collision avoidance between the persons' capsules; touching is
   allowed; hands are left to bend as the audit lets them, :mod:`.hands`);
-* joint angular speeds bounded by ``max_joint_speed_rad_s`` (the root's translation by the
-  tracking itself), so the solve cannot make a joint jump between frames;
+* joint angular speeds bounded by ``max_joint_speed_rad_s`` per solve, the root's turn too, and
+  the root's travel per frame by the clip's own pelvis travel in that frame plus
+  ``root_catch_up_mps`` / fps on each axis (:class:`RootTravelLimit`): a root held back by a
+  pinned foot or a collision returns to the clip's path at that speed when released, instead of
+  jumping there in one frame;
 * a held person (not ``movable``) frozen exactly where the clip has it (a DOF-freezing
   equality constraint), so the other resolves every contact.
 
@@ -68,6 +71,7 @@ class RigidParams:
     collision_detection_m: float = 0.03
     max_joint_speed_rad_s: float = 25.0
     catch_up_mps: float = 0.5
+    root_catch_up_mps: float = 1.0  # the root's speed beyond the clip's pelvis speed, per axis
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
 
@@ -134,6 +138,48 @@ class SeparatingCollisionLimit(mink.CollisionAvoidanceLimit):
         if not rows:
             return Constraint()
         return Constraint(G=np.array(rows), h=np.array(bounds))
+
+
+class RootTravelLimit(mink.Limit):
+    """Each movable person's root (its free joint) within a box per frame: its position may move
+    from where the previous frame left it by at most ``bound`` (m, per world axis; set per frame
+    by :meth:`begin_frame`), and it may turn by at most ``max_turn_rad_s`` x ``dt`` per solve.
+
+    A frame takes several solves: the box is on the frame's whole travel (what is left of it in
+    each solve), never below zero, so not moving at all always satisfies it. The free joint's
+    first three velocity dofs are world-frame translation (MuJoCo), so the box is exact."""
+
+    def __init__(self, model: mujoco.MjModel, joints: list[int], max_turn_rad_s: float):
+        self.dofs = [int(model.jnt_dofadr[j]) for j in joints]
+        self.qpos = [int(model.jnt_qposadr[j]) for j in joints]
+        self.nv = model.nv
+        self.max_turn = max_turn_rad_s
+        self.start = np.zeros((len(joints), 3))
+        self.bound = np.full((len(joints), 3), np.inf)
+
+    def begin_frame(self, configuration: mink.Configuration, bound: np.ndarray) -> None:
+        """The roots start the frame where ``configuration`` holds them; ``bound`` ``(R, 3)`` (m)."""
+        self.start = np.array([configuration.q[a:a + 3] for a in self.qpos])
+        self.bound = np.asarray(bound, dtype=float)
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
+        rows, limits = [], []
+        for k, (dof, qadr) in enumerate(zip(self.dofs, self.qpos)):
+            travelled = configuration.q[qadr:qadr + 3] - self.start[k]
+            for axis in range(3):
+                row = np.zeros(self.nv)
+                row[dof + axis] = 1.0
+                rows += [row, -row]
+                limits += [max(self.bound[k, axis] - travelled[axis], 0.0),
+                           max(self.bound[k, axis] + travelled[axis], 0.0)]
+            for axis in range(3, 6):
+                row = np.zeros(self.nv)
+                row[dof + axis] = 1.0
+                rows += [row, -row]
+                limits += [self.max_turn * dt] * 2
+        if not rows:
+            return Constraint()
+        return Constraint(G=np.array(rows), h=np.array(limits))
 
 
 @dataclass
@@ -229,6 +275,35 @@ def _violated(limits: list, configuration: mink.Configuration) -> bool:
     return False
 
 
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of quaternions ``(..., 4)`` (w, x, y, z)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+def continuous_twist(quat: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Orientations ``(T, K, 4)`` (w, x, y, z) of K bodies made continuous in their twist about a
+    body-frame ``axes`` ``(K, 3)`` (an ankle's, toward its toe): a frame whose orientation is
+    nearer the previous one turned half a turn about that axis is given that turn.
+
+    Positions cannot tell a foot's twist about its own ankle-toe line; the retargeting's
+    minimal rotation decides it, and where the foot's direction passes opposite its rest
+    direction that decision flips by 180 degrees from one frame to the next (seen on a sampled
+    walk: the ankle target turned 178 degrees about the foot's axis in one frame, and the solve's
+    orientation task swung the whole leg 0.75 m out and back). Either twist puts the ankle and toe
+    where they are, so the one nearer the previous frame is kept."""
+    axes = np.asarray(axes, dtype=float)
+    half_turn = np.concatenate([np.zeros((len(axes), 1)), axes / np.linalg.norm(axes, axis=-1, keepdims=True)], -1)
+    out = np.array(quat, dtype=float, copy=True)
+    for t in range(1, len(out)):
+        turned = _quat_mul(out[t], half_turn)
+        nearer = np.abs((turned * out[t - 1]).sum(-1)) > np.abs((out[t] * out[t - 1]).sum(-1))
+        out[t, nearer] = turned[nearer]
+    return out
+
+
 def _body_poses(scene: Scene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """MuJoCo body positions ``(T, nbody, 3)`` (Z-up) and orientations ``(T, nbody, 4)`` (w, x, y, z)
     of a ``qpos`` sequence, by ``mj_kinematics`` alone."""
@@ -286,11 +361,18 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     balls = {model.joint(j).name: np.full(3, params.max_joint_speed_rad_s) for j in range(model.njnt)
              if int(model.jnt_type[j]) == 1}
     limits.append(mink.VelocityLimit(model, balls))
+    roots = [j for p in range(persons) if movable[p] for j in _person_joints(scene, p) if int(model.jnt_type[j]) == 0]
+    root_limit = RootTravelLimit(model, roots, params.max_joint_speed_rad_s)
+    limits.append(root_limit)
+    # The clip's own pelvis travel per frame (m, per axis): what the root may travel, plus the catch-up.
+    pelvis_travel = np.abs(np.diff(targets[[p for p in range(persons) if movable[p]], :, 0], axis=1,
+                                   prepend=targets[[p for p in range(persons) if movable[p]], :1, 0]))
     frozen = [d for p in range(persons) if not movable[p] for d in _person_dofs(scene, p)]
     constraints = [mink.DofFreezingTask(model, dof_indices=sorted(set(frozen) | set(leaves)))]
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
-    ankle_quat = _body_poses(scene, target_q)[1][:, ankle_bodies]
+    toe_offsets = model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
+    ankle_quat = continuous_twist(_body_poses(scene, target_q)[1][:, ankle_bodies], toe_offsets)
 
     dt = 1.0 / (fps * params.iterations_per_frame)
     out_q = np.empty_like(target_q)
@@ -309,6 +391,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         posture.set_target(target_q[t])
         for k, task in enumerate(ankles):
             task.set_target(mink.SE3.from_rotation(mink.SO3(ankle_quat[t, k])))
+        root_limit.begin_frame(configuration, pelvis_travel[:, t] + params.root_catch_up_mps / fps)
         if frozen:  # the held person is where the clip has it, exactly
             q = configuration.q.copy()
             for p in range(persons):
