@@ -185,7 +185,17 @@ def test_a_foot_twist_flip_of_the_retargeting_is_not_followed():
     out = continuous_twist(flipped, axis)
     assert turns(out).max() < 5  # the input's own turn per frame: 1.8 degrees
     assert np.allclose(np.abs((out * quat).sum(-1)), 1.0, atol=1e-9)  # the same orientations up to sign
-    assert np.array_equal(continuous_twist(quat, axis), quat)
+    assert np.allclose(np.abs((continuous_twist(quat, axis, 0.2) * quat).sum(-1)), 1.0, atol=1e-9)
+    # a half turn spread over two frames (80 + 90 degrees): with the twist rate bounded (0.2 rad a
+    # frame) the target moves at most that, and ends where the input ends, modulo half a turn
+    gradual = quat.copy()
+    for t, angle in ((6, 80.0), (7, 170.0), (8, 180.0), (9, 180.0)):
+        turn = Rotation.from_rotvec(np.radians(angle) * axis[0] / np.linalg.norm(axis[0]))
+        gradual[t, 0] = (Rotation.from_quat(quat[t, 0, [1, 2, 3, 0]]) * turn).as_quat()[[3, 0, 1, 2]]
+    assert turns(gradual).max() > 80
+    out = continuous_twist(gradual, axis, 0.2)
+    assert turns(out).max() < np.degrees(0.2) + 2
+    assert abs(np.abs((out[-1] * quat[-1]).sum(-1)) - 1.0) < 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -205,8 +215,8 @@ def test_the_root_travels_at_most_the_clips_pelvis_travel_plus_the_catch_up(samp
     slack = RIGID.rigid.root_catch_up_mps / clip.fps
     allowed = np.abs(np.diff(clip.joints[:, :, 0], axis=1)) + slack
     assert (np.abs(np.diff(out[:, :, 0], axis=1)) <= allowed + 1e-6).all()
-    # No joint jumps far beyond the clip's largest frame-to-frame move (0.147 m; measured 0.241 m:
-    # a knee, where the retargeting's foot twist swings 80 degrees a frame for two frames; before
-    # these limits 0.75 m).
+    # No joint moves farther from one frame to the next than the clip's largest move (0.147 m;
+    # measured 0.139 m; 0.241 m, a knee, with the twist's rate unbounded, where the retargeting's
+    # foot twist swings 80 degrees a frame for two frames; 0.75 m before any of these limits).
     step = lambda j: np.linalg.norm(np.diff(j, axis=1), axis=-1).max()  # noqa: E731
-    assert step(out) < 2.0 * step(clip.joints)
+    assert step(out) <= step(clip.joints)

@@ -72,6 +72,7 @@ class RigidParams:
     max_joint_speed_rad_s: float = 25.0
     catch_up_mps: float = 0.5
     root_catch_up_mps: float = 1.0  # the root's speed beyond the clip's pelvis speed, per axis
+    foot_twist_rad_s: float = 10.0  # the ankle target's twist about the foot's own axis, at most
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
 
@@ -283,24 +284,38 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
 
 
-def continuous_twist(quat: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    """Orientations ``(T, K, 4)`` (w, x, y, z) of K bodies made continuous in their twist about a
-    body-frame ``axes`` ``(K, 3)`` (an ankle's, toward its toe): a frame whose orientation is
-    nearer the previous one turned half a turn about that axis is given that turn.
+def _conj(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def continuous_twist(quat: np.ndarray, axes: np.ndarray, max_twist_rad: float = np.inf) -> np.ndarray:
+    """Orientations ``(T, K, 4)`` (w, x, y, z) of K bodies with their twist about a body-frame
+    axis ``axes`` ``(K, 3)`` (an ankle's, toward its toe) made continuous: each frame follows the
+    input's change in full but for its twist about that axis, which is taken modulo half a turn
+    (the smaller of the two) and at most ``max_twist_rad`` per frame.
 
     Positions cannot tell a foot's twist about its own ankle-toe line; the retargeting's
     minimal rotation decides it, and where the foot's direction passes opposite its rest
-    direction that decision flips by 180 degrees from one frame to the next (seen on a sampled
-    walk: the ankle target turned 178 degrees about the foot's axis in one frame, and the solve's
-    orientation task swung the whole leg 0.75 m out and back). Either twist puts the ankle and toe
-    where they are, so the one nearer the previous frame is kept."""
+    direction that decision flips by half a turn, in one frame or over two (seen on a sampled walk:
+    the ankle target turned 178 degrees about the foot's axis in one frame, and the solve's
+    orientation task swung the whole leg 0.75 m out and back; elsewhere 78 then 86 degrees).
+    Any twist puts the ankle and toe where they are."""
     axes = np.asarray(axes, dtype=float)
-    half_turn = np.concatenate([np.zeros((len(axes), 1)), axes / np.linalg.norm(axes, axis=-1, keepdims=True)], -1)
-    out = np.array(quat, dtype=float, copy=True)
+    axes = axes / np.linalg.norm(axes, axis=-1, keepdims=True)
+    quat = np.asarray(quat, dtype=float)
+    out = quat.copy()
     for t in range(1, len(out)):
-        turned = _quat_mul(out[t], half_turn)
-        nearer = np.abs((turned * out[t - 1]).sum(-1)) > np.abs((out[t] * out[t - 1]).sum(-1))
-        out[t, nearer] = turned[nearer]
+        change = _quat_mul(_conj(out[t - 1]), quat[t])  # in the body frame
+        along = (change[:, 1:] * axes).sum(-1)
+        angle = 2.0 * np.arctan2(along, change[:, 0])
+        twist = np.concatenate([np.cos(angle / 2)[:, None], np.sin(angle / 2)[:, None] * axes], -1)
+        swing = _quat_mul(change, _conj(twist))
+        kept = np.clip((angle + np.pi / 2) % np.pi - np.pi / 2, -max_twist_rad, max_twist_rad)
+        kept_twist = np.concatenate([np.cos(kept / 2)[:, None], np.sin(kept / 2)[:, None] * axes], -1)
+        turned = _quat_mul(out[t - 1], _quat_mul(swing, kept_twist))
+        # renormalised: the norm's rounding error would square from frame to frame (the change is
+        # taken relative to the previous output)
+        out[t] = turned / np.linalg.norm(turned, axis=-1, keepdims=True)
     return out
 
 
@@ -372,7 +387,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
     toe_offsets = model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
-    ankle_quat = continuous_twist(_body_poses(scene, target_q)[1][:, ankle_bodies], toe_offsets)
+    ankle_quat = continuous_twist(_body_poses(scene, target_q)[1][:, ankle_bodies], toe_offsets,
+                                  params.foot_twist_rad_s / fps)
 
     dt = 1.0 / (fps * params.iterations_per_frame)
     out_q = np.empty_like(target_q)
