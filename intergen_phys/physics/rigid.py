@@ -8,7 +8,9 @@ roots and joint angles to
 
 * **track** the clip's joints (a position task per SMPL joint body, ``track_cost``), with a
   small posture task toward the frame's retargeted angles (``posture_cost``: the joint twist
-  positions cannot see);
+  positions cannot see), and the ankles' orientation as the audit's retargeting derives it
+  (``foot_orientation_cost``), its twist about the foot's axis kept continuous
+  (:func:`continuous_twist`, at most ``foot_twist_rad_s``);
 * **keep planted feet planted**: where a toe is in contact (from geometry: low and slow, or
   on the floor and sliding; and the clip's labels when given; gaps of ``contact_gap_frames``
   closed), its body is held over the floor where the solved toe was when the contact began
@@ -72,7 +74,7 @@ class RigidParams:
     max_joint_speed_rad_s: float = 25.0
     catch_up_mps: float = 0.5
     root_catch_up_mps: float = 1.0  # the root's speed beyond the clip's pelvis speed, per axis
-    foot_twist_rad_s: float = 10.0  # the ankle target's twist about the foot's own axis, at most
+    foot_twist_rad_s: float = 20.0  # the ankle target's twist about the foot's own axis, at most
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
 
