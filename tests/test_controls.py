@@ -101,6 +101,30 @@ def test_keyframes_are_met_at_their_frames(tiny):
     np.testing.assert_allclose(clip.joints[:, [0, 20, 39]], key.joints[:, [0, 20, 39]], atol=1e-5)
 
 
+@pytest.mark.parametrize("strength", ["kinematic", "rigid"])
+def test_keyframes_survive_the_projection(tiny, strength):
+    key = _partner(40)
+    controls = Controls(keyframes=Keyframes.from_clip(key, [0, 20, 39]))
+    projection = Projection("end4", ProjectionParams(strength=strength))
+    clip = Sampler.from_checkpoint(tiny).sample(["pose"], frames=40, steps=4, controls=controls,
+                                                projection=projection)[0]
+    assert clip.meta["projection"]["steps"]  # the projection ran (and moved the clip elsewhere)
+    assert max(st["mean_displacement_m"] for st in clip.meta["projection"]["steps"]) > 0.005
+    assert clip.meta["controls"]["keyframes"]["max_error_m"] < 0.01  # within 1 cm (measured: exact)
+
+
+def test_the_projection_leaves_fixed_frames_and_ramps_back():
+    from intergen_phys.sampling.physics_hook import fixed_taper
+
+    fixed = np.zeros(20, dtype=bool)
+    fixed[:5] = True
+    fixed[12] = True
+    taper = fixed_taper(fixed, 4)
+    assert (taper[:5] == 0).all() and taper[12] == 0
+    np.testing.assert_allclose(taper[[5, 6, 7, 8, 9, 10, 11]], [0.25, 0.5, 0.75, 1.0, 0.75, 0.5, 0.25])
+    np.testing.assert_allclose(taper[13:], [0.25, 0.5, 0.75, 1.0, 1.0, 1.0, 1.0])
+
+
 def test_a_long_sequence_continues_across_its_windows():
     sampler = Sampler.from_checkpoint()  # the shipped model: a real motion to stitch
     window = 60

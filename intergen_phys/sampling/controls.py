@@ -450,6 +450,15 @@ class WindowPlan:
     edit: ControlEdit | None
     controls: Controls = field(repr=False)
 
+    def fixed_frames(self, frames: int) -> np.ndarray:
+        """``(frames,)``: the frames the projection must not move (the keyframes, and the frames a
+        long sequence's window takes over from the previous one)."""
+        fixed = np.zeros(frames, dtype=bool)
+        fixed[:self.controls.continue_after] = True
+        if self.controls.keyframes is not None:
+            fixed[list(self.controls.keyframes.frames)] = True
+        return fixed
+
     def finish(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Model-frame features ``(N, 2, T, 262)`` -> world ``(joints (N, 2, T, 22, 3), features)``."""
         world = self.frame.features_to_world(features)

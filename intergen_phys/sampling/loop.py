@@ -7,7 +7,13 @@ Each step, in this order::
     x0 = hold(x0, known, where)                        # inpainting: known values held
     x0 = edit(x0, k, t)                                # controls (trajectories, keyframes, ...)
     x0 = projection(x0, k, t)                          # physics projection toward plausibility
+    x0 = hold(x0, known, where)                        # where it moved x0: the held values again
     x_t = ddim_step(schedule, k, x_t, x0)              # the pure DDIM update
+
+What the user fixed the projection must not move: the held values (a given partner, the frames a
+long sequence's window takes over from the previous one) are held again after it, and the
+projection itself leaves those frames and the keyframes where they are
+(:class:`~intergen_phys.sampling.physics_hook.ProjectionHook`, ``fixed``).
 
 Steps are counted ``k = steps-1`` (first, most noise) down to 0 (last); ``t`` is the model
 timestep of step ``k``. The loop returns the last step's x0, which equals the final sample
@@ -80,6 +86,9 @@ def ddim_loop(
         if edit is not None:
             x0 = edit(x0, k, t_model)
         if projection is not None:
-            x0 = projection(x0, k, t_model)
+            projected = projection(x0, k, t_model)
+            if projected is not x0 and inpaint is not None:  # the projection moved x0: held values back
+                projected = hold(projected, *inpaint)
+            x0 = projected
         x = ddim_step(schedule, k, x, x0, eta, generator)
     return x0

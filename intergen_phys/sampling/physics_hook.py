@@ -24,15 +24,23 @@ class ProjectionHook(JointSpaceEdit):
     """``projection(x0, k, t)`` for :func:`intergen_phys.sampling.loop.ddim_loop`.
 
     ``held`` persons (indices) are not moved (a given partner in reaction generation).
-    ``diagnostics[b]`` collects, per sample of the batch, one entry per projected step.
+    ``fixed`` ``(T,)`` marks frames the projection must leave where they are (keyframes, the
+    frames a long sequence's window takes over from the previous one): the projection's
+    displacement is 0 there and grows back linearly over ``FIXED_RAMP_FRAMES`` frames, so the
+    frames next to them join without a jump. ``diagnostics[b]`` collects, per sample of the
+    batch, one entry per projected step (of the projection before that taper).
     """
 
+    #: Frames over which the projection's displacement returns to full strength beside a fixed frame.
+    FIXED_RAMP_FRAMES = 8
+
     def __init__(self, normalizer: Normalizer, projection: Projection, steps: int, fps: float = FPS,
-                 held: tuple[int, ...] = ()) -> None:
+                 held: tuple[int, ...] = (), fixed: np.ndarray | None = None) -> None:
         super().__init__(normalizer)
         self.fps, self.params, self.held = fps, projection.params, tuple(held)
         self.schedule = projection.step_indices(steps)
         self.diagnostics: dict[int, list[dict]] = {}
+        self.strength = None if fixed is None or not np.any(fixed) else fixed_taper(fixed, self.FIXED_RAMP_FRAMES)
 
     def active(self, k: int) -> bool:
         return k in self.schedule
@@ -42,4 +50,15 @@ class ProjectionHook(JointSpaceEdit):
         movable = tuple(p not in self.held for p in range(joints.shape[0]))
         result = project(joints, self.fps, self.params, contacts=toe_labels, movable=movable)
         self.diagnostics.setdefault(b, []).append({"step_index": int(k), "timestep": int(t), **result.diagnostics})
-        return result.joints
+        if self.strength is None:
+            return result.joints
+        return joints + self.strength[None, :, None, None] * (result.joints - joints)
+
+
+def fixed_taper(fixed: np.ndarray, ramp: int) -> np.ndarray:
+    """Per frame ``(T,)``, how much of the projection's displacement a frame takes: 0 at the
+    ``fixed`` frames, rising linearly to 1 at ``ramp`` frames from the nearest of them."""
+    fixed = np.asarray(fixed, dtype=bool)
+    frames = np.arange(len(fixed))
+    distance = np.abs(frames[:, None] - np.flatnonzero(fixed)[None]).min(axis=1)
+    return np.clip(distance / max(ramp, 1), 0.0, 1.0)

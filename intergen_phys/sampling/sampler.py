@@ -147,7 +147,8 @@ class Sampler:
                 progress: bool = False) -> tuple[np.ndarray, np.ndarray, WindowPlan, ProjectionHook | None, float]:
         """One window for ``prompts``: world joints and features, its plan, its hook, seconds per prompt."""
         plan = plan_window(controls, frames, self.normalizer, len(prompts), overlap)
-        hook = None if projection is None else ProjectionHook(self.normalizer, projection, steps, FPS, held=plan.held)
+        hook = None if projection is None else ProjectionHook(self.normalizer, projection, steps, FPS, held=plan.held,
+                                                              fixed=plan.fixed_frames(frames))
         began = time.perf_counter()
         feats = self.sample_features(prompts, frames, seed, steps, guidance, hook, inpaint=plan.inpaint,
                                      edit=plan.edit, progress=progress).numpy()
