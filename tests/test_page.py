@@ -111,6 +111,7 @@ def test_audit_writes_the_page_its_data_and_no_html_skips_it(tmp_path, capsys):
     failure = next(f for f in data["gate"]["failures"] if f["artifact"] == "penetration")
     assert failure["clips"] == ["sub/overlap"] and "flagged:" not in failure["text"]
     assert data["reference"]["penetration_frame_ratio"]["p99"] >= 0
+    assert {"frames", "fps", "flights", "stances"} <= set(data["columns"])  # every number of a clip's entry
     capsys.readouterr()
     plain = tmp_path / "plain"
     assert main(["audit", str(folder), "--out", str(plain), "--no-html"]) == EXIT_PARTIAL

@@ -83,15 +83,20 @@ def _number(value):
 def page_data(report: dict, views: dict[str, dict], title: str) -> dict:
     """What the page's script reads: the table, the real-capture references, the gate, the payloads."""
     thresholds = report.get("params", {}).get("thresholds", {})
+    # Every number a clip's entry holds: the summary and flagged metrics first, then the rest
+    # (frames, fps, flights, stances, steps per metre, ...) by name.
+    others = sorted({k for m in report["clips"].values() for k, v in m.items()
+                     if k not in COLUMNS and _number(v) is not None})
+    columns = [*COLUMNS, *others]
     clips = {name: {"verdict": m.get("verdict", ""), "flags": m.get("flags", []),
-                    "values": {c: _number(m.get(c)) for c in COLUMNS}}
+                    "values": {c: _number(m.get(c)) for c in columns}}
              for name, m in report["clips"].items()}
     refs = {}
-    for column in COLUMNS:
+    for column in columns:
         ref = reference(column)
         if ref:
             refs[column] = {"mean": ref["mean"], "p99": ref["p99"]}
-    return {"title": title, "columns": list(COLUMNS), "reference": refs, "thresholds": thresholds,
+    return {"title": title, "columns": columns, "reference": refs, "thresholds": thresholds,
             "flagged_metric": {a: m for a, m in ARTIFACTS.items()}, "lower_is_worse": sorted(LOWER_IS_WORSE),
             "clips": clips, "bad": report.get("bad", {}), "partial": bool(report.get("partial")),
             "gate": _gate(report), "views": views}
