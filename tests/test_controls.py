@@ -101,6 +101,23 @@ def test_keyframes_are_met_at_their_frames(tiny):
     np.testing.assert_allclose(clip.joints[:, [0, 20, 39]], key.joints[:, [0, 20, 39]], atol=1e-5)
 
 
+def test_a_far_keyframe_moves_the_person_there_without_a_jump():
+    from intergen_phys.sampling.controls import ControlEdit
+
+    walk = example_pair(40).joints.astype(np.float64)
+    far = walk + np.array([3.0, 0.0, -2.0])  # the same motion 3.6 m away on the floor
+    keys = [0, 20, 39]
+    controls = Controls(keyframes=Keyframes(far[:, keys], tuple(keys), None))
+    edit = ControlEdit(Normalizer(np.zeros(262), np.ones(262)), controls, FloorFrame(), 40)
+    out = edit._keyframes(walk)
+    np.testing.assert_allclose(out[:, keys], far[:, keys], atol=1e-12)
+    step = lambda j: np.linalg.norm(np.diff(j, axis=1), axis=-1).max()  # noqa: E731
+    # the floor offset is carried between the keyframes (blended over the pose's 8 frames alone,
+    # it made the joints jump 3.6 m / 9 = 0.4 m a frame, and 1.4-1.7 m on shipped-model samples)
+    assert step(out) <= step(walk) + 1e-9
+    np.testing.assert_allclose(out, far, atol=1e-9)
+
+
 @pytest.mark.parametrize("strength", ["kinematic", "rigid"])
 def test_keyframes_survive_the_projection(tiny, strength):
     key = _partner(40)

@@ -430,11 +430,18 @@ class ControlEdit(JointSpaceEdit):
         keys = np.array(frames)[order]
         gaps = np.diff(keys)
         blend = min(self.controls.keyframe_blend, int(gaps.min() // 2) if len(gaps) else self.controls.keyframe_blend)
-        out = joints.copy()
+        # Where a keyframe puts a person elsewhere on the floor, the person is moved there as a whole
+        # the way targets move one: the floor offset interpolated between keyframes and tapered over
+        # ramp_frames beyond them (blended over the pose's few frames, metres of offset made the
+        # joints jump 1.4-1.7 m in one frame); the pose is then blended in over `blend` frames.
+        floor_offset = (self.keyframes[:, order, PELVIS] - joints[:, keys, PELVIS]) * [1.0, 0.0, 1.0]  # (2, K, 3)
+        out = joints + np.stack([_taper(self.frames, keys, floor_offset[p], self.controls.ramp_frames)
+                                 for p in range(2)])[:, :, None, :]
         t = np.arange(self.frames)
+        moved = out.copy()
         for i, f in zip(order, keys):
             weight = np.clip(1 - np.abs(t - f) / (blend + 1), 0, 1) if blend else (t == f).astype(float)
-            offset = self.keyframes[:, i] - joints[:, f]  # (2, 22, 3)
+            offset = self.keyframes[:, i] - moved[:, f]  # (2, 22, 3)
             out += weight[None, :, None, None] * offset[:, None]
         out[:, keys] = self.keyframes[:, order]
         return out
