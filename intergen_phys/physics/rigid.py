@@ -153,36 +153,28 @@ class RootTravelLimit(mink.Limit):
     first three velocity dofs are world-frame translation (MuJoCo), so the box is exact."""
 
     def __init__(self, model: mujoco.MjModel, joints: list[int], max_turn_rad_s: float):
-        self.dofs = [int(model.jnt_dofadr[j]) for j in joints]
         self.qpos = [int(model.jnt_qposadr[j]) for j in joints]
-        self.nv = model.nv
+        dofs = [int(model.jnt_dofadr[j]) for j in joints]
+        # Rows +-e for each root dof (3 translations, then 3 turns per root): only the bounds change.
+        select = np.eye(model.nv)[[d + axis for d in dofs for axis in range(6)]]
+        self.G = np.vstack([select, -select])
         self.max_turn = max_turn_rad_s
         self.start = np.zeros((len(joints), 3))
         self.bound = np.full((len(joints), 3), np.inf)
 
     def begin_frame(self, configuration: mink.Configuration, bound: np.ndarray) -> None:
         """The roots start the frame where ``configuration`` holds them; ``bound`` ``(R, 3)`` (m)."""
-        self.start = np.array([configuration.q[a:a + 3] for a in self.qpos])
-        self.bound = np.asarray(bound, dtype=float)
+        self.start = np.array([configuration.q[a:a + 3] for a in self.qpos]).reshape(-1, 3)
+        self.bound = np.asarray(bound, dtype=float).reshape(-1, 3)
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
-        rows, limits = [], []
-        for k, (dof, qadr) in enumerate(zip(self.dofs, self.qpos)):
-            travelled = configuration.q[qadr:qadr + 3] - self.start[k]
-            for axis in range(3):
-                row = np.zeros(self.nv)
-                row[dof + axis] = 1.0
-                rows += [row, -row]
-                limits += [max(self.bound[k, axis] - travelled[axis], 0.0),
-                           max(self.bound[k, axis] + travelled[axis], 0.0)]
-            for axis in range(3, 6):
-                row = np.zeros(self.nv)
-                row[dof + axis] = 1.0
-                rows += [row, -row]
-                limits += [self.max_turn * dt] * 2
-        if not rows:
+        if not self.qpos:
             return Constraint()
-        return Constraint(G=np.array(rows), h=np.array(limits))
+        travelled = np.array([configuration.q[a:a + 3] for a in self.qpos]) - self.start  # (R, 3)
+        turn = np.full_like(travelled, self.max_turn * dt)
+        upper = np.concatenate([np.maximum(self.bound - travelled, 0.0), turn], axis=1).ravel()
+        lower = np.concatenate([np.maximum(self.bound + travelled, 0.0), turn], axis=1).ravel()
+        return Constraint(G=self.G, h=np.concatenate([upper, lower]))
 
 
 @dataclass
@@ -378,12 +370,12 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     balls = {model.joint(j).name: np.full(3, params.max_joint_speed_rad_s) for j in range(model.njnt)
              if int(model.jnt_type[j]) == 1}
     limits.append(mink.VelocityLimit(model, balls))
-    roots = [j for p in range(persons) if movable[p] for j in _person_joints(scene, p) if int(model.jnt_type[j]) == 0]
+    movers = [p for p in range(persons) if movable[p]]
+    roots = [j for p in movers for j in _person_joints(scene, p) if int(model.jnt_type[j]) == 0]
     root_limit = RootTravelLimit(model, roots, params.max_joint_speed_rad_s)
     limits.append(root_limit)
     # The clip's own pelvis travel per frame (m, per axis): what the root may travel, plus the catch-up.
-    pelvis_travel = np.abs(np.diff(targets[[p for p in range(persons) if movable[p]], :, 0], axis=1,
-                                   prepend=targets[[p for p in range(persons) if movable[p]], :1, 0]))
+    pelvis_travel = np.abs(np.diff(targets[movers, :, 0], axis=1, prepend=targets[movers, :1, 0]))
     frozen = [d for p in range(persons) if not movable[p] for d in _person_dofs(scene, p)]
     constraints = [mink.DofFreezingTask(model, dof_indices=sorted(set(frozen) | set(leaves)))]
 
