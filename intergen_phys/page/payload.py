@@ -19,7 +19,7 @@ import numpy as np
 from intergen_phys.formats.clip import Clip
 from intergen_phys.physics import ground
 from intergen_phys.physics.capsules import geom_capsules, segment_closest
-from intergen_phys.physics.metrics import ARTIFACTS, ClipMetrics, MetricParams
+from intergen_phys.physics.metrics import ARTIFACTS, ClipMetrics, MetricParams, stance_weighted
 from intergen_phys.physics.scene import FOOT_SEGMENTS
 
 #: Page format version (the page refuses payloads of another).
@@ -61,14 +61,10 @@ def _spans(mask: np.ndarray) -> list[list[int]]:
 def _worst_foot_stances(stances: list[dict]) -> list[dict]:
     """The stances of the foot whose stance-length-weighted relative slip is largest (the flag is
     judged on that mean, so it can stand while no single stance passes the threshold)."""
-    weighted: dict[tuple[int, int], list[float]] = {}
-    for st in stances:
-        total = weighted.setdefault((st["person"], st["foot"]), [0.0, 0.0])
-        total[0] += st["frames"] * st["relative"]
-        total[1] += st["frames"]
+    weighted = stance_weighted(stances, "relative")
     if not weighted:
         return []
-    worst = max(weighted, key=lambda key: weighted[key][0] / weighted[key][1])
+    worst = max(weighted, key=weighted.get)
     return [st for st in stances if (st["person"], st["foot"]) == worst]
 
 
@@ -148,11 +144,9 @@ def clip_payload(name: str, clip: Clip, result: ClipMetrics, params: MetricParam
     feet = [set(scene.geom_ids(k, FOOT_SEGMENTS)) for k in range(persons)]
     hands = set(scene.hand_geoms.tolist())
     role = ["foot" if any(int(g) in f for f in feet) else "hand" if int(g) in hands else "body" for g in geoms]
-    foot_speed = np.full((persons, frames, 2), np.nan)
-    for k in range(persons):
-        _, slip = ground.sole_slip(scene, poses, k)  # (T-1, 2) m per frame
-        speed = np.vstack([slip, slip[-1:]]) * clip.fps if frames > 1 else np.zeros((frames, 2))
-        foot_speed[k] = np.where(pf["bearing"][k], speed, np.nan)
+    slip = pf["sole_slip_m"]  # (P, T-1, 2) m per frame, as the audit measured it
+    speed = np.concatenate([slip, slip[:, -1:]], axis=1) * clip.fps if frames > 1 else np.zeros((persons, frames, 2))
+    foot_speed = np.where(pf["bearing"], speed, np.nan)
     fits = []
     for k, person_flights in enumerate(pf["flights"]):
         for flight in person_flights:

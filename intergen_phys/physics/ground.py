@@ -200,10 +200,12 @@ def sole_slip(scene: Scene, poses: PoseResult, person: int) -> tuple[np.ndarray,
 
 @dataclass
 class Stances:
-    """Load-bearing stances of every foot: ``bearing`` ``(P, T, 2)`` and one entry per stance."""
+    """Load-bearing stances of every foot: ``bearing`` ``(P, T, 2)``, one entry per stance, and
+    every foot's sole slip to the next frame ``slip`` ``(P, T-1, 2)`` (m, :func:`sole_slip`)."""
 
     bearing: np.ndarray
     stances: list[dict]  # person, foot (0 left, 1 right), start, frames, slip_mps, relative
+    slip: np.ndarray
 
 
 def stances(scene: Scene, poses: PoseResult, pelvis_xy: np.ndarray, lowest: np.ndarray, fps: float,
@@ -212,9 +214,11 @@ def stances(scene: Scene, poses: PoseResult, pelvis_xy: np.ndarray, lowest: np.n
     ``(P, T, 2)`` are the pelvis' horizontal positions (m)."""
     persons, frames = lowest.shape
     bearing = np.zeros((persons, frames, 2), dtype=bool)
+    slips = np.zeros((persons, max(frames - 1, 0), 2))
     found: list[dict] = []
     for person in range(persons):
         height, slip = sole_slip(scene, poses, person)
+        slips[person] = slip
         on = (height <= lowest[person, :, None] + params.support_band_m) & (
             lowest[person, :, None] <= params.air_height_m)
         bearing[person] = on
@@ -231,4 +235,4 @@ def stances(scene: Scene, poses: PoseResult, pelvis_xy: np.ndarray, lowest: np.n
                 relative = median / (passing + params.slip_speed_offset_mps)
                 found.append({"person": person, "foot": side, "start": int(start), "frames": int(stop - start + 1),
                               "slip_mps": round(median, 4), "relative": round(relative, 4)})
-    return Stances(bearing, found)
+    return Stances(bearing, found, slips)

@@ -393,17 +393,22 @@ def foot_skate(scene: Scene, poses: PoseResult, params: MetricParams) -> tuple[n
     return np.where(both.any(-1), (step * both).sum(-1) / np.maximum(both.sum(-1), 1), 0.0), feet
 
 
+def stance_weighted(stances: list[dict], name: str) -> dict[tuple[int, int], float]:
+    """Per (person, foot), the stance-length-weighted mean of the stances' ``name``."""
+    sums: dict[tuple[int, int], list[float]] = {}
+    for st in stances:
+        total = sums.setdefault((st["person"], st["foot"]), [0.0, 0.0])
+        total[0] += st["frames"] * st[name]
+        total[1] += st["frames"]
+    return {key: weighted / frames for key, (weighted, frames) in sums.items()}
+
+
 def _worst_foot(stances: list[dict]) -> tuple[float, float]:
     """The foot that slips most: per (person, foot) the stance-length-weighted mean slip (m/s)
     and relative slip, then the largest of each over the feet (one skating foot is an artifact
     even when the other stands still)."""
-    worst = [0.0, 0.0]
-    for key in {(s["person"], s["foot"]) for s in stances}:
-        mine = [s for s in stances if (s["person"], s["foot"]) == key]
-        frames = np.array([s["frames"] for s in mine], dtype=float)
-        for i, name in enumerate(("slip_mps", "relative")):
-            worst[i] = max(worst[i], float((frames * [s[name] for s in mine]).sum() / frames.sum()))
-    return worst[0], worst[1]
+    return tuple(max(stance_weighted(stances, name).values(), default=0.0)  # type: ignore[return-value]
+                 for name in ("slip_mps", "relative"))
 
 
 def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
@@ -474,7 +479,7 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
                  "contact": contacts.near,
                  "min_distance_m": min_dist, "body_distance_m": body_dist, "lowest_point_m": lowest,
                  "foot_heights_m": feet[..., 2],
-                 "skate_m": skate_frame, "physics_foot_contact": physics_contact,
+                 "skate_m": skate_frame, "physics_foot_contact": physics_contact, "sole_slip_m": stances.slip,
                  "airborne": flights.airborne, "unsupported": flights.unsupported, "bearing": stances.bearing,
                  "flights": flights.flights, "stances": stances.stances, "travelling": np.stack(steps.travelling),
                  "swings": steps.swings, "com_height_m": com[..., 2], "pelvis_accel_mps2": accel_norm[..., 0]}
