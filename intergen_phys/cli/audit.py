@@ -13,6 +13,7 @@ from intergen_phys.cli.common import (
     add_force_option,
     check_output_folder,
     refuse_existing,
+    report_bad_items,
     wrote,
 )
 from intergen_phys.errors import IntergenPhysError
@@ -105,16 +106,10 @@ def audit(args: argparse.Namespace) -> int:
                       f"{len(partial['partial']['remaining'])} left: finish with intergen-phys audit --resume {out}",
                       file=sys.stderr)
             raise KeyboardInterrupt from None
-    if not report["clips"] and len(report["bad"]) == 1:
-        name, reason = next(iter(report["bad"].items()))
-        raise IntergenPhysError(f"nothing could be audited: {reason}", None if reason.startswith(name) else name)
-    for name, reason in report["bad"].items():
-        print(f"bad item {name}: {reason}", file=sys.stderr)
+    report_bad_items(report["bad"], len(report["clips"]), args.paths, "audited")
     for name, entry in report["clips"].items():
         for warning in entry.get("warnings", []):
             print(f"warning {name}: {warning}", file=sys.stderr)
-    if not report["clips"]:
-        raise IntergenPhysError(f"nothing could be audited in {', '.join(args.paths)}")
     failures = gate(report, baseline, args.gate_tolerance, args.gate_alpha) if baseline is not None else []
     report["gate"] = {"baseline": args.gate, "failures": failures} if args.gate else None
     files = _write_all(report, out, view_dirs, args.no_html)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +32,18 @@ def error_line(err: IntergenPhysError) -> str:
         text = f"{flag} {err.problem}"
         return f"{err.source}: {text}" if err.source else text
     return str(err)
+
+
+def report_bad_items(bad: dict[str, str], done: int, inputs: Sequence[str], verb: str) -> None:
+    """One line per bad item of a batch (stderr). Nothing ``verb`` at all is bad input: a single
+    unreadable item names its own reason, more name the inputs."""
+    if not done and len(bad) == 1:
+        name, reason = next(iter(bad.items()))
+        raise IntergenPhysError(f"nothing could be {verb}: {reason}", None if reason.startswith(name) else name)
+    for name, reason in bad.items():
+        print(f"bad item {name}: {reason}", file=sys.stderr)
+    if not done:
+        raise IntergenPhysError(f"nothing could be {verb} in {', '.join(inputs)}")
 
 
 def wrote(path: str | Path, note: str = "") -> Path:

@@ -15,6 +15,7 @@ from intergen_phys.cli.common import (
     check_output_folder,
     load_clip_arg,
     refuse_existing,
+    report_bad_items,
     wrote,
 )
 from intergen_phys.errors import IntergenPhysError
@@ -109,13 +110,7 @@ def run(args: argparse.Namespace) -> int:
               f"ground {d['ground_before_mm']:.1f} -> {d['ground_after_mm']:.1f} mm, skate {d['skate_before_mm']:.1f} "
               f"-> {d['skate_after_mm']:.1f} mm, bone-length std {d['bone_length_std_max_mm']:.2g} mm")
         done += 1
-    if not done and len(bad) == 1:  # as audit: a single input that cannot be read is bad input
-        name, reason = next(iter(bad.items()))
-        raise IntergenPhysError(f"nothing could be projected: {reason}", None if reason.startswith(name) else name)
-    for name, reason in bad.items():
-        print(f"bad item {name}: {reason}", file=sys.stderr)
-    if not done:
-        raise IntergenPhysError(f"nothing could be projected in {', '.join(args.inputs)}")
+    report_bad_items(bad, done, args.inputs, "projected")
     if bad:
         print(f"projected {done} of {done + len(bad)} item(s); {len(bad)} bad", file=sys.stderr)
         return EXIT_PARTIAL

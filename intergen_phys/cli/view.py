@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 
 from intergen_phys.cli.common import (
@@ -15,6 +14,7 @@ from intergen_phys.cli.common import (
     load_clip_arg,
     positive,
     refuse_existing,
+    report_bad_items,
     wrote,
 )
 from intergen_phys.errors import IntergenPhysError
@@ -58,11 +58,7 @@ def view(args: argparse.Namespace) -> int:
 
     with tempfile.TemporaryDirectory(prefix="intergen-phys-view-") as views:
         report = run_audit(args.clips, view_dir=views)
-        if not report["clips"]:
-            raise IntergenPhysError(f"nothing could be read in {', '.join(args.clips)}"
-                                    + (f": {next(iter(report['bad'].values()))}" if len(report["bad"]) == 1 else ""))
-        for name, reason in report["bad"].items():
-            print(f"bad item {name}: {reason}", file=sys.stderr)
+        report_bad_items(report["bad"], len(report["clips"]), args.clips, "read")
         path = write_report_page(report, out, [views], title=args.title)
     wrote(path, f"{len(report['clips'])} clip(s); open it in a browser: {path.resolve().as_uri()}")
     return EXIT_PARTIAL if report["bad"] else EXIT_OK
