@@ -99,9 +99,10 @@ def plot_metrics(result: ClipMetrics, path: str | Path, title: str = "") -> Path
 
 def caption_of(clip: Clip) -> str:
     """The clip's text and whether it is the model's plain output or physics-projected."""
-    projection = clip.meta.get("projection")
-    kind = f"projected ({projection['schedule']}, {projection.get('strength', 'kinematic')})" if projection else (
-        "plain" if clip.meta.get("source") == "intergen-phys sample" else "")
+    kind = clip.kind
+    if kind == "projected":  # a finished clip projected by `intergen-phys project` has no schedule
+        projection = clip.meta["projection"]
+        kind += f" ({projection.get('schedule', 'finished clip')}, {projection.get('strength', 'kinematic')})"
     text = clip.text or ""
     return " | ".join(part for part in (text, kind) if part)
 

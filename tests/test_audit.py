@@ -198,3 +198,16 @@ def test_ray_backed_audit_equals_the_local_one(tmp_path, monkeypatch):
     on_ray = run_audit([folder], workers=2, progress=False, ray_address="local")
     assert on_ray["clips"] == {k: v for k, v in whole["clips"].items() if k != "c4"}
     assert list(on_ray["bad"]) == ["c4"] and "Ray" in on_ray["bad"]["c4"]
+
+
+def test_the_caption_names_plain_projected_and_finished_projected_clips():
+    from intergen_phys.viz import caption_of
+
+    joints = example_pair(10).joints
+    plain = Clip(joints, 30.0, text="walk", meta={"source": "intergen-phys sample"})
+    looped = Clip(joints, 30.0, text="walk", meta={"projection": {"schedule": "end4", "strength": "rigid"}})
+    finished = Clip(joints, 30.0, text="walk", meta={"projection": {"strength": "rigid"}})  # intergen-phys project
+    assert [c.kind for c in (plain, looped, finished, example_pair(10))] == ["plain", "projected", "projected", ""]
+    assert caption_of(plain) == "walk | plain"
+    assert caption_of(looped) == "walk | projected (end4, rigid)"
+    assert caption_of(finished) == "walk | projected (finished clip, rigid)"

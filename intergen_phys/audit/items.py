@@ -29,6 +29,12 @@ class Item:
         return interhuman_to_clip(self.paths[0])
 
 
+def file_stem(name: str) -> str:
+    """An item's name as one file name beside the report (plots, page payloads): a folder-relative
+    name's ``/`` becomes ``__``."""
+    return name.replace("/", "__")
+
+
 def collect_items(paths: Sequence[str | Path]) -> tuple[list[Item], dict[str, str]]:
     """Items to audit and the inputs that cannot be one (name -> reason)."""
     items: list[Item] = []

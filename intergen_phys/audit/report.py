@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -96,15 +97,23 @@ def report_csv(report: dict) -> str:
     return buf.getvalue()
 
 
-def write_report(report: dict, out: str | Path) -> list[Path]:
-    """``report.json``, ``report.csv`` and ``report.md`` in ``out`` (each written atomically)."""
+def write_report(report: dict, out: str | Path, views: Sequence[str | Path] | None = None,
+                 title: str = "Physics audit") -> list[Path]:
+    """``report.json``, ``report.csv`` and ``report.md`` in ``out`` (each written atomically), and
+    ``report.html`` (:mod:`intergen_phys.page`, titled ``title``) from the clips' page payloads in
+    the ``views`` folders when given."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = {"report.json": json.dumps(report, indent=1, default=_json_default) + "\n",
              "report.csv": report_csv(report), "report.md": report_markdown(report)}
     for name, text in files.items():
         atomic_write_text(out / name, text)
-    return [out / n for n in files]
+    written = [out / n for n in files]
+    if views is not None:
+        from intergen_phys.page.html import write_report_page
+
+        written.append(write_report_page(report, out / "report.html", views, title))
+    return written
 
 
 def _json_default(value):

@@ -12,7 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from intergen_phys.audit.baseline import verdict
-from intergen_phys.audit.items import Item, collect_items, shard_items, unique_names
+from intergen_phys.audit.items import Item, collect_items, file_stem, shard_items, unique_names
 from intergen_phys.errors import IntergenPhysError, ParameterError
 from intergen_phys.formats.clip import Clip
 from intergen_phys.motion.world_check import check_world
@@ -71,7 +71,7 @@ def _audit_one(args: tuple[Item, MetricParams, Path | None, bool]) -> tuple[str,
         if plot_dir is not None:
             from intergen_phys.viz import plot_metrics
 
-            plot_metrics(result, plot_dir / f"{item.name.replace('/', '__')}.png", title=item.name)
+            plot_metrics(result, plot_dir / f"{file_stem(item.name)}.png", title=item.name)
         metrics = {**result.metrics, "flags": result.flags,
                    "verdict": verdict(result.metrics, result.flags, params.thresholds)}
         if with_view:  # built where the scene is (a worker), written by the driver (a Ray node has other disks)

@@ -54,7 +54,7 @@ def register(sub) -> None:
 
 
 def audit(args: argparse.Namespace) -> int:
-    from intergen_phys.audit import gate, parse_shard, run_audit
+    from intergen_phys.audit import gate, parse_shard, run_audit, write_report
     from intergen_phys.audit.gate import baseline_rates, check_options, read_report
     from intergen_phys.audit.runner import AuditInterrupted
     from intergen_phys.threads import at_most_usable_cores
@@ -100,7 +100,7 @@ def audit(args: argparse.Namespace) -> int:
         except AuditInterrupted as stopped:
             partial = stopped.report
             if partial["clips"]:
-                for path in _write_all(partial, out, [out / VIEW_FOLDER], args.no_html):
+                for path in write_report(partial, out, None if args.no_html else [out / VIEW_FOLDER]):
                     wrote(path, "partial")
                 print(f"interrupted after {len(partial['clips'])} clip(s), "
                       f"{len(partial['partial']['remaining'])} left: finish with intergen-phys audit --resume {out}",
@@ -112,7 +112,7 @@ def audit(args: argparse.Namespace) -> int:
             print(f"warning {name}: {warning}", file=sys.stderr)
     failures = gate(report, baseline, args.gate_tolerance, args.gate_alpha) if baseline is not None else []
     report["gate"] = {"baseline": args.gate, "failures": failures} if args.gate else None
-    files = _write_all(report, out, view_dirs, args.no_html)
+    files = write_report(report, out, None if args.no_html else view_dirs)
     if args.plots:
         files += sorted((out / "plots").glob("*.png"))
     rates = report["summary"]["artifact_rates"]
@@ -126,14 +126,3 @@ def audit(args: argparse.Namespace) -> int:
         return EXIT_GATE
     return EXIT_PARTIAL if report["bad"] else EXIT_OK
 
-
-def _write_all(report: dict, out: Path, view_dirs: list[Path], no_html: bool) -> list[Path]:
-    """The report files, and the page from the payloads in ``view_dirs`` unless ``no_html``."""
-    from intergen_phys.audit import write_report
-
-    files = write_report(report, out)
-    if not no_html:
-        from intergen_phys.page.html import write_report_page
-
-        files.append(write_report_page(report, out / "report.html", view_dirs))
-    return files

@@ -60,7 +60,6 @@ def demo(args: argparse.Namespace) -> int:
 
     from intergen_phys.audit import run_audit, write_report
     from intergen_phys.page import VIEW_FOLDER
-    from intergen_phys.page.html import write_report_page
     from intergen_phys.sampling.controls import Controls
     from intergen_phys.sampling.sampler import Sampler
     from intergen_phys.viz import render_clip
@@ -75,8 +74,7 @@ def demo(args: argparse.Namespace) -> int:
                                   projection=projection, controls=Controls(held=held))[0]
         paths["reaction"] = reaction.save(out / "reaction.npz")
     report = run_audit(list(paths.values()), plot_dir=out / "plots", progress=False, view_dir=out / VIEW_FOLDER)
-    files = write_report(report, out)
-    page = write_report_page(report, out / "report.html", [out / VIEW_FOLDER], title="intergen-phys demo")
+    files = write_report(report, out, [out / VIEW_FOLDER], title="intergen-phys demo")  # the page last
     strength = projection.params.strength if projection is not None else "none"
     print(f"prompt: {args.prompt!r}  seed {args.seed}, {args.frames} frames; plain = the model's own output, "
           f"projected = the same noise with the physics projection {schedule_of(args)} ({strength})")
@@ -104,7 +102,7 @@ def demo(args: argparse.Namespace) -> int:
     print("outputs:")
     for path in outputs:
         print(f"  {path}")
-    print(f"the report page (open it in a browser): {page.resolve().as_uri()}")
+    print(f"the report page (open it in a browser): {files[-1].resolve().as_uri()}")
     return EXIT_OK
 
 

@@ -76,6 +76,14 @@ class Clip:
                 f"({self.duration_s:.1f} s), joints {self.joints.shape}{features}, text {text!r}{meta}{source})")
 
     @property
+    def kind(self) -> str:
+        """``"projected"`` (its meta holds a physics projection: in the loop or by
+        ``intergen-phys project``), ``"plain"`` (the sampler's own output), else ``""``."""
+        if "projection" in self.meta:
+            return "projected"
+        return "plain" if self.meta.get("source") == "intergen-phys sample" else ""
+
+    @property
     def num_persons(self) -> int:
         return int(self.joints.shape[0])
 

@@ -18,6 +18,7 @@ from importlib import resources
 from pathlib import Path
 
 from intergen_phys.audit.baseline import reference
+from intergen_phys.audit.items import file_stem
 from intergen_phys.audit.runner import SUMMARY_METRICS
 from intergen_phys.fileio import atomic_write_text
 from intergen_phys.page.payload import VERSION
@@ -30,7 +31,7 @@ COLUMNS = tuple(dict.fromkeys((*SUMMARY_METRICS, *ARTIFACTS.values())))
 
 def view_path(view_dir: str | Path, name: str) -> Path:
     """Where the payload of clip ``name`` lives (``/`` of a folder-relative name becomes ``__``)."""
-    return Path(view_dir) / f"{name.replace('/', '__')}.json"
+    return Path(view_dir) / f"{file_stem(name)}.json"
 
 
 def write_view(view_dir: str | Path, name: str, payload: dict) -> Path:

@@ -124,14 +124,6 @@ def _contact_points(result: ClipMetrics, p: np.ndarray, q: np.ndarray, radius: n
     return rows.tolist()
 
 
-def _kind(clip: Clip) -> str:
-    if "projection" in clip.meta:
-        return "projected"
-    if clip.meta.get("source") == "intergen-phys sample":
-        return "plain"
-    return "captured" if clip.meta.get("source") else ""
-
-
 def clip_payload(name: str, clip: Clip, result: ClipMetrics, params: MetricParams | None = None) -> dict:
     """The page's data of one clip (JSON-serialisable)."""
     params = MetricParams() if params is None else params
@@ -158,7 +150,7 @@ def clip_payload(name: str, clip: Clip, result: ClipMetrics, params: MetricParam
     meta = clip.meta
     return {
         "version": VERSION, "name": name, "fps": float(clip.fps), "frames": int(frames), "persons": int(persons),
-        "text": clip.text or "", "kind": _kind(clip), "seed": meta.get("seed"),
+        "text": clip.text or "", "kind": clip.kind, "seed": meta.get("seed"),
         "strength": meta.get("projection", {}).get("strength") if "projection" in meta else None,
         "geoms": {"names": [scene.geom_names[g] for g in geoms], "person": scene.geom_person[geoms].tolist(),
                   "radius_mm": np.round(radius * 1000, 1).tolist(), "role": role},
