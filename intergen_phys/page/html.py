@@ -98,7 +98,7 @@ def page_data(report: dict, views: dict[str, dict], title: str) -> dict:
         if ref:
             refs[column] = {"mean": ref["mean"], "p99": ref["p99"]}
     return {"title": title, "columns": columns, "reference": refs, "thresholds": thresholds,
-            "flagged_metric": {a: m for a, m in ARTIFACTS.items()}, "lower_is_worse": sorted(LOWER_IS_WORSE),
+            "flagged_metric": dict(ARTIFACTS), "lower_is_worse": sorted(LOWER_IS_WORSE),
             "clips": clips, "bad": report.get("bad", {}), "partial": bool(report.get("partial")),
             "gate": _gate(report), "views": views}
 
