@@ -15,6 +15,7 @@ from intergen_phys.cli.common import (
     wrote,
 )
 from intergen_phys.errors import IntergenPhysError
+from intergen_phys.model.schedule import SOLVERS
 
 
 def register(sub) -> None:
@@ -35,7 +36,8 @@ def register(sub) -> None:
     p.add_argument("--mm-repeats", type=int, default=30, help="generations per MModality text (default 30)")
     p.add_argument("--mm-times", type=int, default=10, help="MModality pairs (default 10)")
     p.add_argument("--diversity-times", type=int, default=300, help="Diversity pairs (default 300)")
-    p.add_argument("--steps", type=int, default=50, help="DDIM steps (default 50)")
+    p.add_argument("--steps", type=int, default=None, help="solver steps (default 50 with ddim, 15 with dpm++2m)")
+    p.add_argument("--solver", choices=SOLVERS, default="ddim", help="ddim (official, default) or dpm++2m")
     p.add_argument("--guidance", type=float, default=3.5)
     p.add_argument("--project", default="end4",
                    help="comma-separated projection schedules, one row each beside plain (default end4; none: "
@@ -79,22 +81,25 @@ def _schedules(text: str, steps: int) -> tuple[str, ...]:
 
 
 def evaluate(args: argparse.Namespace) -> int:
+    from intergen_phys.cli.sample import solver_from_args
     from intergen_phys.data.interhuman import InterHumanDataset
     from intergen_phys.evaluation.protocol import EvalOptions, check_data, run_protocol, table_markdown
     from intergen_phys.fileio import atomic_write_text
-    from intergen_phys.model.schedule import respaced_timesteps
+    from intergen_phys.model.schedule import check_steps
 
     out = check_output_folder(args.out)
+    args.solver, args.steps = solver_from_args(args)
     for name in ("replications", "batch_size", "mm_samples", "mm_times", "diversity_times", "steps",
                  "sample_batch"):
         positive(name.replace("_", "-"), getattr(args, name), minimum=1)
     positive("seed", args.seed, strict=False)
-    respaced_timesteps(sample_steps=args.steps)
+    check_steps(args.steps, args.solver)
     options = EvalOptions(split=args.split, batch_size=args.batch_size, replications=args.replications,
                           mm_samples=args.mm_samples, mm_repeats=args.mm_repeats, mm_times=args.mm_times,
-                          diversity_times=args.diversity_times, steps=args.steps, guidance=args.guidance,
-                          projections=_schedules(args.project, args.steps), strength=args.strength,
-                          sample_batch=args.sample_batch, seed=args.seed, physics=not args.no_physics)
+                          diversity_times=args.diversity_times, steps=args.steps, solver=args.solver,
+                          guidance=args.guidance, projections=_schedules(args.project, args.steps),
+                          strength=args.strength, sample_batch=args.sample_batch, seed=args.seed,
+                          physics=not args.no_physics)
     options.check()
     normalizer = normalizer_from_args(args)
     if not Path(args.evaluator).is_file():

@@ -66,6 +66,7 @@ class EvalOptions:
     mm_times: int = 10
     diversity_times: int = 300
     steps: int = 50
+    solver: str = "ddim"
     guidance: float = 3.5
     projections: tuple[str, ...] = ("end4",)
     strength: str = "kinematic"
@@ -148,7 +149,7 @@ def generate(sampler, reference: Motions, options: EvalOptions, projection, seed
             chunk_seed = int(np.random.default_rng([seed, length, start]).integers(2**31))
             made = sampler.sample([reference.texts[i] for i in chunk], frames=length, seed=chunk_seed,
                                   steps=options.steps, guidance=options.guidance, batch_size=options.sample_batch,
-                                  projection=projection)
+                                  projection=projection, solver=options.solver)
             for i, clip in zip(chunk, made):
                 out[i, :length] = clip.features.transpose(1, 0, 2)
                 clips[i] = clip
@@ -210,7 +211,7 @@ def multimodality(sampler, evaluator: InterCLIP, reference: Motions, options: Ev
         texts = [reference.texts[i]] * options.mm_repeats
         made = sampler.sample(texts, frames=length, seed=int(np.random.default_rng([seed, k]).integers(2**31)),
                               steps=options.steps, guidance=options.guidance, batch_size=options.sample_batch,
-                              projection=projection)
+                              projection=projection, solver=options.solver)
         feats = torch.from_numpy(np.stack([c.features.transpose(1, 0, 2) for c in made])).float()
         acts.append(evaluator.motion_embeddings(feats[:, :, 0], feats[:, :, 1], np.full(len(made), length)).numpy())
     return M.calculate_multimodality(np.stack(acts), options.mm_times, rng=rng)
@@ -286,10 +287,16 @@ def table_markdown(table: dict, options: EvalOptions, header: str) -> str:
             cells.append("-" if v["mean"] is None else f"{v['mean']:.3f} ± {v['interval']:.3f}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", f"{options.replications} replications, batches of {options.batch_size}, "
-              f"{options.steps} DDIM steps, guidance {options.guidance}, MModality {options.mm_samples} texts x "
+              f"{options.steps} {solver_name(options.solver)} steps, guidance {options.guidance}, "
+              f"MModality {options.mm_samples} texts x "
               f"{options.mm_repeats} repeats ({options.mm_times} pairs), Diversity {options.diversity_times} pairs; "
               "± is 1.96 std / sqrt(replications)."]
     return "\n".join(lines) + "\n"
+
+
+def solver_name(solver: str) -> str:
+    """How a table names the solver: DDIM, DPM-Solver++(2M)."""
+    return {"ddim": "DDIM", "dpm++2m": "DPM-Solver++(2M)"}.get(solver, solver)
 
 
 def run_protocol(sampler, evaluator: InterCLIP, data: str | Path, out: str | Path, options: EvalOptions,

@@ -1,5 +1,5 @@
-"""The sampling loop: respaced DDIM with classifier-free guidance, and where controls and the
-physics projection act on the predicted clean motion.
+"""The sampling loop: respaced DDIM (or DPM-Solver++(2M)) with classifier-free guidance, and where
+controls and the physics projection act on the predicted clean motion.
 
 Each step, in this order::
 
@@ -8,7 +8,7 @@ Each step, in this order::
     x0 = edit(x0, k, t)                                # controls (trajectories, keyframes, ...)
     x0 = projection(x0, k, t)                          # physics projection toward plausibility
     x0 = hold(x0, known, where)                        # where it moved x0: the held values again
-    x_t = ddim_step(schedule, k, x_t, x0)              # the pure DDIM update
+    x_t = ddim_step(schedule, k, x_t, x0)              # the pure DDIM update (or dpmpp_2m_step)
 
 What the user fixed the projection must not move: the held values (a given partner, the frames a
 long sequence's window takes over from the previous one) are held again after it, and the
@@ -18,6 +18,12 @@ projection itself leaves those frames and the keyframes where they are
 Steps are counted ``k = steps-1`` (first, most noise) down to 0 (last); ``t`` is the model
 timestep of step ``k``. The loop returns the last step's x0, which equals the final sample
 for the last step, as in the official loop.
+
+``solver="dpm++2m"`` replaces the DDIM update by DPM-Solver++(2M)
+(:func:`~intergen_phys.model.diffusion.dpmpp_2m_step`): the same network calls, the same edits of
+x0, a second-order update over timesteps spaced evenly in log-SNR
+(:meth:`~intergen_phys.model.schedule.Schedule.log_snr_uniform`) that reaches DDIM-50's quality in
+fewer steps (README "Fewer steps").
 """
 
 from __future__ import annotations
@@ -27,7 +33,8 @@ from collections.abc import Callable
 import torch
 from tqdm import tqdm
 
-from intergen_phys.model.diffusion import Schedule, ddim_step
+from intergen_phys.errors import ParameterError
+from intergen_phys.model.diffusion import SOLVERS, Schedule, ddim_step, dpmpp_2m_step
 
 #: ``edit(x0, k, t) -> x0``: a change of the predicted clean motion at step ``k`` (model timestep ``t``).
 X0Edit = Callable[[torch.Tensor, int, int], torch.Tensor]
@@ -66,18 +73,22 @@ def ddim_loop(
     projection: X0Edit | None = None,
     generator: torch.Generator | None = None,
     progress: bool = False,
+    solver: str = "ddim",
 ) -> torch.Tensor:
-    """Respaced DDIM from ``noise`` (B, T, D) to the clean sample (B, T, D).
+    """Respaced DDIM (or ``solver="dpm++2m"``) from ``noise`` (B, T, D) to the clean sample (B, T, D).
 
     ``mask`` (B, T, 2) is the frame mask passed to the network (variable lengths);
     ``inpaint = (known, where)`` (both (B, T, D), ``where`` 1 to hold); ``edit`` and
     ``projection`` are called as ``f(x0, k, t)`` (see the module docstring); ``eta > 0``
-    draws fresh noise from ``generator``.
+    draws fresh noise from ``generator`` (DDIM only: DPM-Solver++ solves the deterministic ODE).
     """
-    schedule = Schedule.build(steps)
+    check_solver(solver, eta)
+    # DDIM steps over the official even respacing; DPM-Solver++ over timesteps even in log-SNR.
+    schedule = Schedule.build(steps) if solver == "ddim" else Schedule.log_snr_uniform(steps)
     x = x0 = noise
+    history = None
     loop = range(steps - 1, -1, -1)
-    for k in tqdm(loop, desc="DDIM", leave=False) if progress else loop:
+    for k in tqdm(loop, desc="DDIM" if solver == "ddim" else "DPM-Solver++", leave=False) if progress else loop:
         t_model = int(schedule.timesteps[k])
         t = torch.full((x.shape[0],), t_model, dtype=torch.long, device=x.device)
         x0 = guided_x0(model, x, t, cond, guidance, mask)
@@ -90,5 +101,16 @@ def ddim_loop(
             if projected is not x0 and inpaint is not None:  # the projection moved x0: held values back
                 projected = hold(projected, *inpaint)
             x0 = projected
-        x = ddim_step(schedule, k, x, x0, eta, generator)
+        if solver == "ddim":
+            x = ddim_step(schedule, k, x, x0, eta, generator)
+        else:
+            x, history = dpmpp_2m_step(schedule, k, x, x0, history)
     return x0
+
+
+def check_solver(solver: str, eta: float = 0.0) -> None:
+    """``solver`` is one of :data:`~intergen_phys.model.diffusion.SOLVERS`; ``eta > 0`` is DDIM's alone."""
+    if solver not in SOLVERS:
+        raise ParameterError("solver", f"must be one of {', '.join(SOLVERS)}, got {solver!r}")
+    if eta > 0 and solver != "ddim":
+        raise ParameterError("eta", f"stochastic sampling (eta {eta}) is DDIM's; {solver} solves the ODE (eta 0)")

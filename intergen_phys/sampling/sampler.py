@@ -29,7 +29,7 @@ from intergen_phys.motion.layout import FEATURE_DIM
 from intergen_phys.motion.normalizer import Normalizer
 from intergen_phys.motion.skeleton import FPS
 from intergen_phys.sampling.controls import Controls, WindowPlan, plan_window
-from intergen_phys.sampling.loop import X0Edit, ddim_loop
+from intergen_phys.sampling.loop import X0Edit, check_solver, ddim_loop
 from intergen_phys.sampling.output_check import check_motion
 from intergen_phys.sampling.physics_hook import ProjectionHook
 from intergen_phys.sampling.precision import resolve as resolve_precision
@@ -129,29 +129,31 @@ class Sampler:
     def sample_features(self, prompts: Sequence[str], frames: int = 210, seed: int = 0, steps: int = 50,
                         guidance: float = 3.5, projection: X0Edit | None = None, noise: torch.Tensor | None = None,
                         inpaint: tuple[torch.Tensor, torch.Tensor] | None = None, edit: X0Edit | None = None,
-                        progress: bool = False) -> torch.Tensor:
+                        progress: bool = False, solver: str = "ddim") -> torch.Tensor:
         """De-normalised features ``(N, 2, frames, 262)`` (metres, the model's frame) for ``prompts``;
-        ``progress`` shows a bar over the DDIM steps."""
+        ``progress`` shows a bar over the steps; ``solver``: ``ddim`` or ``dpm++2m`` (:mod:`.loop`)."""
         prompts = check_prompts(prompts)
         check_length(frames, steps)
+        check_solver(solver)
         with torch.inference_mode():
             cond = self.text.encode(prompts).to(self.device)
             x_t = self.noise(len(prompts), frames, seed) if noise is None else noise
             x0 = ddim_loop(self.net, cond, x_t, steps=steps, guidance=guidance, inpaint=inpaint, edit=edit,
-                           projection=projection, progress=progress)
+                           projection=projection, progress=progress, solver=solver)
         features = x0.float().cpu().reshape(len(prompts), frames, 2, FEATURE_DIM).permute(0, 2, 1, 3)
         return self.normalizer.denormalize(features)
 
     def _window(self, prompts: list[str], frames: int, seed: int, steps: int, guidance: float,
                 projection: Projection | None, controls: Controls, overlap: np.ndarray | None = None,
-                progress: bool = False) -> tuple[np.ndarray, np.ndarray, WindowPlan, ProjectionHook | None, float]:
+                progress: bool = False, solver: str = "ddim",
+                ) -> tuple[np.ndarray, np.ndarray, WindowPlan, ProjectionHook | None, float]:
         """One window for ``prompts``: world joints and features, its plan, its hook, seconds per prompt."""
         plan = plan_window(controls, frames, self.normalizer, len(prompts), overlap)
         hook = None if projection is None else ProjectionHook(self.normalizer, projection, steps, FPS, held=plan.held,
                                                               fixed=plan.fixed_frames(frames))
         began = time.perf_counter()
         feats = self.sample_features(prompts, frames, seed, steps, guidance, hook, inpaint=plan.inpaint,
-                                     edit=plan.edit, progress=progress).numpy()
+                                     edit=plan.edit, progress=progress, solver=solver).numpy()
         joints, world = plan.finish(feats)
         return joints, world, plan, hook, (time.perf_counter() - began) / len(prompts)
 
@@ -177,8 +179,8 @@ class Sampler:
             self.net(x, t, cond)
         return calls * (time.perf_counter() - began)
 
-    def _meta(self, seed: int, steps: int, guidance: float, seconds: float) -> dict:
-        return {"source": "intergen-phys sample", "seed": seed, "steps": steps, "guidance": guidance,
+    def _meta(self, seed: int, steps: int, guidance: float, seconds: float, solver: str) -> dict:
+        return {"source": "intergen-phys sample", "seed": seed, "steps": steps, "solver": solver, "guidance": guidance,
                 "model": self.loaded.info or {}, "text_encoder": self.text.name,
                 "dtype": str(self.dtype).replace("torch.", ""), "precision": self.precision.as_meta(),
                 "seconds": round(seconds, 3)}
@@ -186,7 +188,7 @@ class Sampler:
     def sample(self, prompts: Sequence[str], frames: int | None = None, seed: int = 0, steps: int = 50,
                guidance: float = 3.5, batch_size: int = 8, progress: bool = False,
                projection: Projection | None = None, controls: Controls | None = None,
-               overlap: int | None = None) -> list[Clip]:
+               overlap: int | None = None, solver: str = "ddim") -> list[Clip]:
         """One clip per prompt (joints from feature dims 0:66, features kept, both in the output's
         world frame: see :mod:`intergen_phys.sampling.controls`).
 
@@ -196,15 +198,16 @@ class Sampler:
         or set keyframes; how well each was met goes to ``meta["controls"]``. ``frames`` (default:
         the model's window, as the CLI's ``--frames``) beyond :attr:`window` are sampled as
         overlapping windows (:meth:`sample_long`, ``overlap`` frames, default a quarter window).
-        :meth:`iter_sample` yields the same clips one by one as they finish.
+        ``solver``: ``ddim`` (official, default) or ``dpm++2m`` (the same quality in fewer ``steps``:
+        README "Fewer steps"). :meth:`iter_sample` yields the same clips one by one as they finish.
         """
         return list(self.iter_sample(prompts, frames, seed, steps, guidance, batch_size, progress, projection,
-                                     controls, overlap))
+                                     controls, overlap, solver))
 
     def iter_sample(self, prompts: Sequence[str], frames: int | None = None, seed: int = 0, steps: int = 50,
                     guidance: float = 3.5, batch_size: int = 8, progress: bool = False,
                     projection: Projection | None = None, controls: Controls | None = None,
-                    overlap: int | None = None) -> Iterator[Clip]:
+                    overlap: int | None = None, solver: str = "ddim") -> Iterator[Clip]:
         """The clips of :meth:`sample`, each yielded as soon as its batch (or long clip) is done, so
         a caller can write it before the next starts (an interrupted batch keeps what finished).
         Every argument is checked here, before the first clip is sampled."""
@@ -213,28 +216,29 @@ class Sampler:
         frames = self.window if frames is None else frames
         check_length(frames, steps)
         check_guidance(guidance)
+        check_solver(solver)
         if batch_size < 1:
             raise ParameterError("batch_size", f"must be >= 1, got {batch_size}")
         if projection is not None:
             projection.step_indices(steps)  # a bad schedule fails before any work
         controls.check(frames)
         return self._iter_checked(prompts, frames, seed, steps, guidance, batch_size, progress, projection, controls,
-                                  overlap)
+                                  overlap, solver)
 
     def _iter_checked(self, prompts, frames, seed, steps, guidance, batch_size, progress, projection, controls,
-                      overlap) -> Iterator[Clip]:
+                      overlap, solver) -> Iterator[Clip]:
         if frames > self.window:
             for i, p in enumerate(prompts):
                 yield self.sample_long([(0, frames, p)], frames, seed + i, steps, guidance, projection, controls,
-                                       overlap=overlap, progress=progress)
+                                       overlap=overlap, progress=progress, solver=solver)
             return
         starts = range(0, len(prompts), batch_size)
         for start in tqdm(starts, desc="sample", disable=not progress or len(starts) < 2):
             chunk = prompts[start:start + batch_size]
             joints, world, plan, hook, seconds = self._window(chunk, frames, seed + start, steps, guidance, projection,
-                                                              controls, progress=progress)
+                                                              controls, progress=progress, solver=solver)
             for i, text in enumerate(chunk):
-                meta = self._meta(seed + start + i, steps, guidance, seconds)
+                meta = self._meta(seed + start + i, steps, guidance, seconds, solver)
                 if hook is not None and hook.schedule:
                     meta["projection"] = {"schedule": projection.schedule, "strength": hook.params.strength,
                                           "steps": hook.diagnostics.get(i, [])}
@@ -244,7 +248,8 @@ class Sampler:
 
     def sample_long(self, timeline: Sequence[tuple[int, int, str]], frames: int, seed: int = 0, steps: int = 50,
                     guidance: float = 3.5, projection: Projection | None = None, controls: Controls | None = None,
-                    window: int | None = None, overlap: int | None = None, progress: bool = False) -> Clip:
+                    window: int | None = None, overlap: int | None = None, progress: bool = False,
+                    solver: str = "ddim") -> Clip:
         """One clip of ``frames`` frames from overlapping windows.
 
         ``timeline``: ``(start, end, prompt)`` entries covering the clip; each window is sampled
@@ -266,6 +271,7 @@ class Sampler:
             raise ParameterError("window", f"{window} is longer than the model's {self.window} frames")
         timeline = check_timeline(timeline, frames)
         controls.check(frames)
+        check_solver(solver)
         starts = list(range(0, max(frames - window, 0) + 1, window - overlap))
         if starts[-1] + window < frames:
             starts.append(frames - window)
@@ -276,7 +282,8 @@ class Sampler:
             held = None if w == 0 else world[:, start:start + min(overlap, starts[w - 1] + window - start)]
             text = prompt_at(timeline, start + window // 2)
             out_j, out_f, plan, hook, spent = self._window([text], window, seed + 1000 * w, steps, guidance,
-                                                           projection, controls.window(start, window), held)
+                                                           projection, controls.window(start, window), held,
+                                                           solver=solver)
             # A window that ran away fails here, naming itself, before the next one builds on it.
             check_motion(out_j[0], FPS, f"window {w + 1} of {len(starts)} (frames {start}-{start + window - 1})",
                          first_frame=start)
@@ -286,7 +293,7 @@ class Sampler:
                                                              else {})})
             if hook is not None:
                 diagnostics += hook.diagnostics.get(0, [])
-        meta = self._meta(seed, steps, guidance, seconds)
+        meta = self._meta(seed, steps, guidance, seconds, solver)
         meta["long"] = {"window": window, "overlap": overlap, "windows": reports, **seams(joints, starts, overlap)}
         if projection is not None:
             meta["projection"] = {"schedule": projection.schedule, "strength": projection.params.strength,
