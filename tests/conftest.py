@@ -66,3 +66,23 @@ def interhuman_root(tmp_path):
     (root / "split" / "train.txt").write_text("1\n2\n3\n4\n")
     (root / "ignore_list.txt").write_text("3\n")
     return root
+
+
+@pytest.fixture
+def tiny_checkpoint(tmp_path):
+    """A tiny random denoiser checkpoint (32-d text) with a flat normaliser: sampling without the model's cost."""
+    import numpy as np
+    import torch
+
+    from intergen_phys.model.checkpoint import save_checkpoint
+    from intergen_phys.model.denoiser import InterDenoiser, preset
+    from intergen_phys.motion.normalizer import Normalizer
+
+    torch.manual_seed(0)
+    model = InterDenoiser(preset("tiny", text_dim=32))
+    with torch.no_grad():
+        for p in model.parameters():
+            p.normal_(0, 0.05)
+    path = tmp_path / "tiny.pt"
+    save_checkpoint(path, model, "tiny", Normalizer(np.zeros(262), np.full(262, 0.1)))
+    return path

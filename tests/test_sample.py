@@ -17,18 +17,6 @@ from intergen_phys.sampling.projection import Projection
 from intergen_phys.sampling.sampler import Sampler, demo_checkpoint_path, read_prompts_file
 
 
-@pytest.fixture
-def tiny_checkpoint(tmp_path):
-    torch.manual_seed(0)
-    model = InterDenoiser(preset("tiny", text_dim=32))
-    with torch.no_grad():
-        for p in model.parameters():
-            p.normal_(0, 0.05)
-    path = tmp_path / "tiny.pt"
-    save_checkpoint(path, model, "tiny", Normalizer(np.zeros(262), np.full(262, 0.1)))
-    return path
-
-
 def _sampler(path, **kw):
     return Sampler.from_checkpoint(path, **kw)
 
@@ -201,3 +189,49 @@ def test_guidance_mixes_the_conditional_and_unconditional_predictions(guidance):
         counted = lambda *args: calls.append(args[0].shape[0]) or model(*args)  # noqa: E731
         np.testing.assert_allclose(guided_x0(counted, x, t, cond, guidance).numpy(), expected.numpy(), atol=1e-5)
     assert calls == ([2] if guidance == 1.0 else [4])  # one call, batched with the unconditional half
+
+
+def test_fast_means_dpm_solver_in_fewer_steps_and_each_flag_wins(tiny_checkpoint, tmp_path, monkeypatch):
+    """--fast: DPM-Solver++(2M) at FAST_STEPS with precision auto; --steps/--solver/--precision override
+    it; the solver and its step count reach the loop and the clip's meta; DDIM's counts stay the
+    official respacing's."""
+    from intergen_phys.cli.sample import FAST_STEPS
+    from intergen_phys.sampling import loop
+
+    seen = []
+    real_loop = loop.ddim_loop
+
+    def spy_loop(*args, **kwargs):
+        seen.append((kwargs.get("solver"), kwargs.get("steps")))
+        return real_loop(*args, **kwargs)
+
+    monkeypatch.setattr("intergen_phys.sampling.sampler.ddim_loop", spy_loop)
+    base = ["sample", "a", "--checkpoint", str(tiny_checkpoint), "--frames", "12", "--project", "none"]
+    assert main(base + ["--fast", "--out", str(tmp_path / "f.npz")]) == EXIT_OK
+    meta = load_clip(tmp_path / "f.npz").meta
+    assert seen[-1] == ("dpm++2m", FAST_STEPS) and meta["solver"] == "dpm++2m" and meta["steps"] == FAST_STEPS
+    assert meta["precision"]["reason"].startswith("fastest here")
+    assert main(base + ["--fast", "--steps", "6", "--precision", "fp32", "--out", str(tmp_path / "g.npz")]) == 0
+    assert seen[-1] == ("dpm++2m", 6) and load_clip(tmp_path / "g.npz").meta["precision"]["reason"] == "asked for"
+    assert main(base + ["--fast", "--solver", "ddim", "--out", str(tmp_path / "h.npz")]) == EXIT_OK
+    assert seen[-1] == ("ddim", 50)
+    assert main(base + ["--out", str(tmp_path / "i.npz")]) == EXIT_OK and seen[-1] == ("ddim", 50)
+    assert main(base + ["--solver", "dpm++2m", "--out", str(tmp_path / "j.npz")]) == 0
+    assert seen[-1] == ("dpm++2m", FAST_STEPS)
+    # 37 steps: DPM-Solver's log-SNR schedule has them, the official DDIM respacing does not
+    assert main(base + ["--solver", "dpm++2m", "--steps", "37", "--out", str(tmp_path / "k.npz")]) == 0
+    calls = len(seen)
+    assert main(base + ["--steps", "37", "--out", str(tmp_path / "l.npz")]) == EXIT_BAD_INPUT
+    assert main(base + ["--solver", "dpm++2m", "--steps", "982", "--out", str(tmp_path / "m.npz")]) == EXIT_BAD_INPUT
+    assert len(seen) == calls and not (tmp_path / "l.npz").exists() and not (tmp_path / "m.npz").exists()
+
+
+def test_dpm_solver_samples_are_deterministic_and_move_with_the_solver(tiny_checkpoint):
+    sampler = _sampler(tiny_checkpoint)
+    a = sampler.sample(["wave"], frames=16, steps=6, solver="dpm++2m")[0]
+    b = sampler.sample(["wave"], frames=16, steps=6, solver="dpm++2m")[0]
+    ddim = sampler.sample(["wave"], frames=16, steps=6)[0]
+    np.testing.assert_array_equal(a.joints, b.joints)
+    assert np.abs(a.joints - ddim.joints).max() > 1e-4 and a.meta["solver"] == "dpm++2m"
+    with pytest.raises(IntergenPhysError, match="solver"):
+        sampler.sample(["wave"], frames=16, steps=6, solver="heun")

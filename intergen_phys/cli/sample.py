@@ -22,7 +22,12 @@ from intergen_phys.cli.common import (
     wrote,
 )
 from intergen_phys.errors import DivergedError, IntergenPhysError, ParameterError
+from intergen_phys.model.schedule import SOLVERS
 from intergen_phys.motion.world_check import check_world
+
+#: The official sampler's step count, and the fewest DPM-Solver++(2M) steps measured to give the same
+#: quality (README "Fewer steps": ``scripts/eval_solvers.py``).
+DDIM_STEPS, FAST_STEPS = 50, 15
 
 
 def register(sub) -> None:
@@ -36,13 +41,18 @@ def register(sub) -> None:
                    help="frames at 30 fps (default: the given clip's length with --given, else the model's "
                         "training window, 120 for the shipped model); longer than the window: overlapping windows")
     p.add_argument("--seed", type=int, default=0, help="prompt i uses seed+i (default 0)")
-    p.add_argument("--steps", type=int, default=50, help="DDIM steps (default 50)")
+    p.add_argument("--steps", type=int, default=None,
+                   help=f"solver steps (default {DDIM_STEPS} with ddim, {FAST_STEPS} with dpm++2m)")
+    p.add_argument("--solver", choices=SOLVERS, default=None,
+                   help="ddim (the official sampler, default) or dpm++2m (DPM-Solver++(2M): DDIM-50's quality in "
+                        f"{FAST_STEPS} steps, README 'Fewer steps')")
     p.add_argument("--guidance", type=float, default=3.5, help="classifier-free guidance scale (default 3.5)")
     p.add_argument("--batch-size", type=int, default=8, help="prompts per network call (default 8)")
     p.add_argument("--precision", choices=["fp32", "bf16", "int8", "auto"], default=None,
                    help="the network's arithmetic: fp32 (default), bf16, int8 (dynamic quantisation of the Linear "
                         "layers) or auto (the fastest this CPU runs natively; recorded in the clip's meta)")
-    p.add_argument("--fast", action="store_true", help="--precision auto")
+    p.add_argument("--fast", action="store_true",
+                   help=f"--solver dpm++2m --steps {FAST_STEPS} --precision auto (each overridable by its own flag)")
     p.add_argument("--bf16", action="store_true", help="--precision bf16 (warns where the CPU emulates bf16)")
     add_projection_options(p, "end4")
     p.add_argument("--mean", help="official checkpoint: global_mean.npy")
@@ -61,6 +71,13 @@ def register(sub) -> None:
                                                "(default a quarter window)")
     c.add_argument("--timeline", help="long sequences: a text per frame range, lines 'A:B text' or a JSON list of "
                                       "{start, end, text} (instead of a prompt)")
+    p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="sample the prompts' batches as Ray tasks: alone, on a Ray instance started here with "
+                        "--workers CPUs; with an address (auto, ray://host:10001, host:6379), on that cluster. "
+                        "One model load per worker; the same files as without (the ray extra)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="with --ray: sampling workers, one CPU and one thread each (default: the cores this process "
+                        "may use on a Ray instance started here, the cluster's CPUs otherwise)")
     add_force_option(p)
     p.set_defaults(func=sample)
 
@@ -109,13 +126,19 @@ def controls_from_args(args: argparse.Namespace):
                     approach=parse_approach(args.approach) if args.approach else None, keyframes=keyframes)
 
 
+def solver_from_args(args: argparse.Namespace) -> tuple[str, int]:
+    """``(solver, steps)`` from ``--solver``, ``--steps`` and ``--fast``: ``--fast`` means dpm++2m in
+    :data:`FAST_STEPS` steps; a flag given explicitly wins; DDIM defaults to :data:`DDIM_STEPS`."""
+    solver = getattr(args, "solver", None) or ("dpm++2m" if getattr(args, "fast", False) else "ddim")
+    steps = args.steps if args.steps is not None else (DDIM_STEPS if solver == "ddim" else FAST_STEPS)
+    return solver, steps
+
+
 def precision_from_args(args: argparse.Namespace) -> str:
-    """``--precision``, ``--fast`` or ``--bf16`` (at most one of them), default fp32."""
-    given = [name for name, on in (("--precision", args.precision is not None), ("--fast", args.fast),
-                                   ("--bf16", args.bf16)) if on]
-    if len(given) > 1:
-        raise IntergenPhysError(f"give one of {' and '.join(given)}, not both")
-    return args.precision or ("auto" if args.fast else "bf16" if args.bf16 else "fp32")
+    """``--precision`` or ``--bf16`` (not both), else ``auto`` with ``--fast``, default fp32."""
+    if args.precision is not None and args.bf16:
+        raise IntergenPhysError("give one of --precision and --bf16, not both")
+    return args.precision or ("bf16" if args.bf16 else "auto" if args.fast else "fp32")
 
 
 def sample(args: argparse.Namespace) -> int:
@@ -136,6 +159,11 @@ def sample(args: argparse.Namespace) -> int:
     timeline = read_timeline(args.timeline) if args.timeline else None
     if timeline and prompts:
         raise IntergenPhysError("give prompts or --timeline, not both")
+    if args.ray and timeline:
+        raise IntergenPhysError("--ray spreads prompts over workers; a --timeline is one clip: sample it without --ray")
+    if args.workers is not None and not args.ray:
+        raise IntergenPhysError("--workers goes with --ray (a local run uses --threads)")
+    positive("workers", args.workers, minimum=1)
     if not prompts and not timeline:
         raise IntergenPhysError("give a prompt, --batch-file or --timeline")
     out = Path(args.out)
@@ -150,7 +178,7 @@ def sample(args: argparse.Namespace) -> int:
     check_prompts(texts if not timeline else [t for _, _, t in timeline])  # before the model loads
     paths = output_paths(out, texts)
     refuse_existing(paths, args.force)
-    check_sampling_arguments(args)
+    solver, steps = check_sampling_arguments(args)
     if args.frames is not None and args.frames > MAX_FRAMES and not args.force:
         raise IntergenPhysError(f"--frames {args.frames} is more than {MAX_FRAMES} ({MAX_FRAMES // 30 // 60} min at "
                                 f"30 fps), which takes long: pass --force to sample it anyway")
@@ -174,32 +202,36 @@ def sample(args: argparse.Namespace) -> int:
     if timeline:
         check_timeline(timeline, frames)
     # Timing one network call is only worth it where the loops make many (a 50-step clip and up).
-    many = len(texts) * args.steps >= ESTIMATE_FROM_CALLS or frames > sampler.window
-    estimate = sampler.estimate_seconds(len(texts), frames, args.steps, args.batch_size, args.window,
+    many = len(texts) * steps >= ESTIMATE_FROM_CALLS or frames > sampler.window
+    estimate = sampler.estimate_seconds(len(texts), frames, steps, args.batch_size, args.window,
                                         args.overlap) if many else 0.0
     if estimate > ESTIMATE_ABOVE_S:
         print(f"estimated sampling time: about {estimate / 60:.1f} min ({len(texts)} clip(s) of {frames} frames, "
-              f"{args.steps} steps; Ctrl-C keeps the clips already written)", file=sys.stderr)
+              f"{steps} {solver} steps; Ctrl-C keeps the clips already written)", file=sys.stderr)
     def long_clips(entries_of):
         for i, entries in enumerate(entries_of):
             try:
-                yield sampler.sample_long(entries, frames, seed=args.seed + i, steps=args.steps,
+                yield sampler.sample_long(entries, frames, seed=args.seed + i, steps=steps,
                                           guidance=args.guidance, projection=projection, controls=controls,
-                                          window=args.window, overlap=args.overlap, progress=True)
+                                          window=args.window, overlap=args.overlap, progress=True, solver=solver)
             except DivergedError as err:
                 yield err
 
-    if timeline:
-        clips = long_clips([timeline])
+    if args.ray:  # each clip written as it finishes, in the order the workers finish them
+        outcomes = ray_outcomes(args, sampler, prompts, frames, steps, solver, projection, controls)
+    elif timeline:
+        outcomes = enumerate(long_clips([timeline]))
     elif frames > (args.window or sampler.window):
-        clips = long_clips([[(0, frames, text)] for text in prompts])
+        outcomes = enumerate(long_clips([[(0, frames, text)] for text in prompts]))
     else:  # each clip written as it finishes: Ctrl-C keeps the finished ones
-        clips = sampler.iter_sample(prompts, frames=frames, seed=args.seed, steps=args.steps, guidance=args.guidance,
-                                    batch_size=args.batch_size, progress=True, projection=projection,
-                                    controls=controls, overlap=args.overlap)
+        outcomes = enumerate(sampler.iter_sample(prompts, frames=frames, seed=args.seed, steps=steps,
+                                                 guidance=args.guidance, batch_size=args.batch_size, progress=True,
+                                                 projection=projection, controls=controls, overlap=args.overlap,
+                                                 solver=solver))
     count, bad = 0, []
-    for path, clip in zip(paths, clips):
-        if isinstance(clip, DivergedError):
+    for index, clip in outcomes:
+        path = paths[index]
+        if isinstance(clip, DivergedError | str):  # the reason it has no clip
             problem = str(clip)
         else:
             found = motion_problem(clip.joints, clip.fps)
@@ -216,17 +248,41 @@ def sample(args: argparse.Namespace) -> int:
     return EXIT_PARTIAL if bad else EXIT_OK
 
 
-def check_sampling_arguments(args: argparse.Namespace) -> None:
-    """The numbers of ``sample`` (and ``demo``), before anything loads."""
-    from intergen_phys.model.schedule import respaced_timesteps
+def ray_outcomes(args: argparse.Namespace, sampler, prompts: list[str], frames: int, steps: int, solver: str,
+                 projection, controls):
+    """``(index, clip or reason)`` per prompt from Ray workers (:mod:`intergen_phys.sampling.ray_batch`),
+    with a progress bar over the prompts."""
+    from tqdm import tqdm
+
+    from intergen_phys.sampling.ray_batch import SamplerSpec, plan_jobs, ray_sample
+    from intergen_phys.threads import usable_cores, worker_environment
+
+    jobs = plan_jobs(prompts, frames, sampler.window, args.batch_size, seed=args.seed, steps=steps, solver=solver,
+                     guidance=args.guidance, projection=projection, controls=controls, window=args.window,
+                     overlap=args.overlap)
+    spec = SamplerSpec(args.checkpoint, args.mean, args.std, precision_from_args(args))
+    workers = args.workers
+    if workers is None and args.ray == "local":
+        workers = usable_cores()
+    with tqdm(total=len(prompts), desc="sample (ray)") as bar:
+        for outcome in ray_sample(spec, jobs, args.ray, workers, env=worker_environment(1)):
+            bar.update(1)
+            yield outcome
+
+
+def check_sampling_arguments(args: argparse.Namespace) -> tuple[str, int]:
+    """The numbers of ``sample`` (and ``demo``), before anything loads; returns ``(solver, steps)``
+    and sets ``args.solver`` and ``args.steps`` to them (the projection schedule reads the steps)."""
+    from intergen_phys.model.schedule import check_steps
     from intergen_phys.sampling.sampler import check_guidance
 
     positive("frames", args.frames, minimum=2)
-    if not 1 <= args.steps <= 1000:
-        raise IntergenPhysError(f"--steps must be in 1..1000, got {args.steps}")
-    respaced_timesteps(sample_steps=args.steps)
+    solver, steps = solver_from_args(args)
+    check_steps(steps, solver)
+    args.solver, args.steps = solver, steps
     positive("batch-size", getattr(args, "batch_size", None), minimum=1)
     positive("seed", args.seed, strict=False)
     check_guidance(args.guidance)
     for name in ("window", "overlap"):
         positive(name, getattr(args, name, None), minimum=1)
+    return solver, steps
