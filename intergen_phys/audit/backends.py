@@ -21,6 +21,8 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 
+from intergen_phys.cluster import ray_session
+
 Result = tuple[str, "dict | None", "str | None"]
 
 CRASHED = "the audit worker died on this clip ({})"
@@ -91,22 +93,9 @@ def pool_results(run: Callable, jobs: Sequence, workers: int, name_of: Callable)
 
 def ray_results(run: Callable, jobs: Sequence, address: str, workers: int, name_of: Callable,
                 env: dict[str, str] | None = None) -> Iterator[Result]:
-    """One Ray task per job on the cluster at ``address`` (``local``: start one with ``workers`` CPUs);
-    ``env`` is set in the workers (one compute thread each)."""
-    try:
-        import ray
-    except ImportError:
-        from intergen_phys.errors import IntergenPhysError
-
-        raise IntergenPhysError("--ray needs Ray: pip install 'intergen-phys[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        runtime_env = {"env_vars": dict(env or {})}
-        if address == "local":
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, runtime_env=runtime_env)
-        else:
-            ray.init(address=address, log_to_driver=False, runtime_env=runtime_env)
-    try:
+    """One Ray task per job on the cluster at ``address`` (:func:`ray_session`); ``env`` is set in
+    the workers (one compute thread each)."""
+    with ray_session(address, workers, env) as ray:
         remote = ray.remote(num_cpus=1, max_retries=0)(run)
         pending = {remote.remote(job): job for job in jobs}
         while pending:
@@ -118,6 +107,3 @@ def ray_results(run: Callable, jobs: Sequence, address: str, workers: int, name_
                 except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError,
                         ray.exceptions.NodeDiedError) as err:
                     yield name_of(job), None, CRASHED.format(f"Ray: {type(err).__name__}")
-    finally:
-        if started:
-            ray.shutdown()
