@@ -398,3 +398,18 @@ def test_the_hook_projects_with_the_models_toe_labels_and_keeps_held_persons(mon
     np.testing.assert_array_equal(out, joints + 1.0)
     assert hook.diagnostics == {0: [{"step_index": 1, "timestep": 99, "mean_displacement_m": 0.25}]}
     assert hook.active(0) and hook.active(1) and not hook.active(2)
+
+
+def test_projection_diagnostics_are_the_audits_metrics():
+    """``skate_*_mm`` and ``ground_*_mm`` of a projection are the audit's ``skate_mm`` (PhysDiff's) and
+    ``ground_penetrate_mm`` of the clip before and after, not a second definition."""
+    sliding = sliding_foot()
+    sliding[..., 1] -= 0.03  # and 3 cm into the floor
+    result = project(sliding, 30.0)
+    before, after = measure(sliding, 30.0).metrics, measure(result.joints, 30.0).metrics
+    d = result.diagnostics
+    assert d["skate_before_mm"] > 1.0 and d["ground_before_mm"] > 10.0
+    assert d["skate_before_mm"] == pytest.approx(before["skate_mm"], rel=1e-6, abs=1e-9)
+    assert d["skate_after_mm"] == pytest.approx(after["skate_mm"], rel=1e-6, abs=1e-9)
+    assert d["ground_before_mm"] == pytest.approx(before["ground_penetrate_mm"], rel=1e-6, abs=1e-9)
+    assert d["ground_after_mm"] == pytest.approx(after["ground_penetrate_mm"], rel=1e-6, abs=1e-9)

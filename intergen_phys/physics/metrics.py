@@ -384,6 +384,13 @@ def foot_contact_agreement(features: np.ndarray, physics_contact: np.ndarray) ->
     return float((clip_contact[:, :-1] == physics_contact[:, :-1]).mean())
 
 
+def ground_penetration(lowest: np.ndarray) -> np.ndarray:
+    """How far each person's lowest point (``lowest``, :func:`.ground.lowest_points`, m) lies under the
+    floor, per frame ``(P, T)`` (m, 0 above it): PhysDiff's ground penetration before its mean
+    (``ground_penetrate_mm``)."""
+    return np.clip(-lowest, 0, None)
+
+
 def foot_skate(scene: Scene, poses: PoseResult, params: MetricParams) -> tuple[np.ndarray, np.ndarray]:
     """PhysDiff's skating per person and frame pair ``(P, T-1)`` (m) and the foot points ``(P, T, 4, 3)``."""
     feet = np.stack([ground.foot_points(scene, poses, p) for p in range(scene.persons)])
@@ -427,7 +434,7 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     separation = separation_depths(scene, poses, to_zup(joints[:, :, 0])) if persons == 2 else np.zeros(frames)
     min_dist, body_dist = min_distances(scene, poses, hands) if persons == 2 else (np.full(frames, np.inf),) * 2
     lowest = ground.lowest_points(scene, poses)  # (P, T)
-    penetrate = np.clip(-lowest, 0, None)
+    penetrate = ground_penetration(lowest)
     floating = np.where(lowest > params.float_tolerance_m, lowest, 0.0)
     skate_frame, feet = foot_skate(scene, poses, params)
     physics_contact = floor_foot_contact(scene, poses, params)

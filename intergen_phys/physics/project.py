@@ -60,6 +60,7 @@ from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.skeleton import ANKLES, FPS, HIPS, KNEES, TOES, bone_lengths, check_joints
 from intergen_phys.physics.frame import to_yup
 from intergen_phys.physics.ground import lowest_points
+from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.rigid import RigidParams
 from intergen_phys.physics.rigid import solve as rigid_solve
@@ -124,14 +125,6 @@ def _deepest_between(scene: Scene, poses: PoseResult, frames: int):
             normal[t] = n if first else -n  # MuJoCo's normal points from geom1 to geom2
             pair[t] = (a, b) if first else (b, a)
     return depth, normal, pair
-
-
-def _skate_mm(joints: np.ndarray, contact: np.ndarray) -> float:
-    """Mean horizontal toe displacement (mm/frame) over frame pairs in contact."""
-    toes = joints[:, :, list(TOES)]
-    step = np.linalg.norm(np.diff(toes[..., [0, 2]], axis=1), axis=-1)
-    both = contact[:, 1:] & contact[:, :-1]
-    return float((step * both).sum() / max(both.sum(), 1) * 1000)
 
 
 def _toe_speed(joints: np.ndarray, fps: float) -> np.ndarray:
@@ -414,7 +407,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
                                     f"bone lengths, got shape {rest_lengths.shape}")
     began = time.perf_counter()
     scene = scene_for(joints) if rest_lengths is None else build_scene(rest_lengths, persons=joints.shape[0])
-    before = _diagnose(joints, fps, params, scene, contacts)
+    before = _diagnose(joints, scene)
     method, unstable = params.strength, False
     if params.strength == "rigid":
         # Planted: low and slow (a sliding foot that keeps pace with a swing is swinging: pinning
@@ -436,7 +429,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
     for p, free in enumerate(movable):
         if not free:
             out[p] = joints[p]  # exactly as given
-    after = _diagnose(out, fps, params, scene, contacts)
+    after = _diagnose(out, scene)
     diagnostics = {
         "method": method,
         **({"simulation_unstable": True} if unstable else {}),
@@ -470,11 +463,13 @@ def _kinematic(joints: np.ndarray, fps: float, params: ProjectionParams, scene: 
     return out
 
 
-def _diagnose(joints: np.ndarray, fps: float, params: ProjectionParams, scene: Scene, contacts) -> dict:
+def _diagnose(joints: np.ndarray, scene: Scene) -> dict:
+    """The deepest person-person contact (m) and, as the audit defines them (:mod:`.metrics`), its
+    ``ground_penetrate_mm`` and PhysDiff's ``skate_mm``, on ``scene``."""
     poses = _evaluate(joints, scene)
     frames = joints.shape[1]
     depth = _deepest_between(scene, poses, frames)[0] if joints.shape[0] == 2 else np.zeros(frames)
-    lowest = lowest_points(scene, poses)
-    contact = contacts if contacts is not None else toe_contacts(joints, fps, params)
-    return {"penetration_m": float(depth.max()), "ground_mm": float(np.abs(np.minimum(lowest, 0)).mean() * 1000),
-            "skate_mm": _skate_mm(joints, contact)}
+    ground = ground_penetration(lowest_points(scene, poses))
+    skate = foot_skate(scene, poses, MetricParams())[0]
+    return {"penetration_m": float(depth.max()), "ground_mm": float(ground.mean() * 1000),
+            "skate_mm": float(skate.mean() * 1000)}
