@@ -1,8 +1,9 @@
 """Seconds per 50-step guided sample for the tiny, small and paper presets on this CPU, fp32, bf16
-and int8 (dynamic quantisation of the Linear layers), with what ``--fast`` (``precision="auto"``)
-picks here, the breakdown per DDIM step, measured side by side in one run, then where one fp32
-DDIM step's time goes (torch.profiler, operators grouped: matrix products, fused attention,
-copies and concatenation, normalisation, element-wise) for the first preset.
+and int8 (dynamic quantisation of the Linear layers), with what ``--fast`` picks here (its precision,
+``precision="auto"``, and DPM-Solver++(2M) in ``FAST_STEPS`` steps: the ``--fast`` column is the whole
+fast mode against the official fp32 DDIM-50 loop), the breakdown per DDIM step, measured side by side
+in one run, then where one fp32 DDIM step's time goes (torch.profiler, operators grouped: matrix
+products, fused attention, copies and concatenation, normalisation, element-wise) for the first preset.
 
 Weights are random (speed does not depend on them); the text embedding is a fixed random
 vector (text encoding is a one-off ~10 ms per prompt and is excluded).
@@ -18,11 +19,12 @@ import time
 import torch
 
 from intergen_phys.model.denoiser import InterDenoiser, preset
+from intergen_phys.model.schedule import FAST_STEPS
 from intergen_phys.sampling.loop import ddim_loop
 from intergen_phys.sampling.precision import candidates, cpu_flags, fastest, prepare
 
 
-def bench(name: str, precision: str, frames: int, steps: int) -> tuple[float, int]:
+def bench(name: str, precision: str, frames: int, steps: int, solver: str = "ddim") -> tuple[float, int]:
     torch.manual_seed(0)
     model = InterDenoiser(preset(name)).eval()
     params = model.num_parameters()
@@ -32,7 +34,7 @@ def bench(name: str, precision: str, frames: int, steps: int) -> tuple[float, in
     with torch.inference_mode():
         ddim_loop(net, cond, noise, steps=2)  # warm up
         start = time.perf_counter()
-        ddim_loop(net, cond, noise, steps=steps)
+        ddim_loop(net, cond, noise, steps=steps, solver=solver)
         seconds = time.perf_counter() - start
     return seconds, params
 
@@ -83,7 +85,7 @@ def main() -> None:
     print(f"--fast tries here: {', '.join(candidates(cpu_flags()))} (one timed network call each, keeps the "
           "fastest: the --fast column is the one it keeps for that preset)")
     print(f"{'preset':8s} {'params':>12s} {'fp32 s':>8s} {'bf16 s':>8s} {'int8 s':>8s} {'fp32 ms/step':>13s} "
-          f"{'bf16 / fp32':>12s} {'int8 / fp32':>12s} {'--fast / fp32':>14s}")
+          f"{'bf16 / fp32':>12s} {'int8 / fp32':>12s} {'--fast s':>9s} {'--fast / fp32':>14s}")
     for name in args.presets:
         seconds = {}
         for precision in ("fp32", "bf16", "int8"):
@@ -94,9 +96,10 @@ def main() -> None:
         inputs = (torch.zeros(2, min(args.frames, 120), 2 * model.config.input_dim), torch.zeros(2, dtype=torch.long),
                   torch.zeros(2, model.config.text_dim))
         kept = fastest(model, candidates(cpu_flags()), inputs)[0]
+        fast, _ = bench(name, kept, args.frames, FAST_STEPS, solver="dpm++2m")
         print(f"{name:8s} {params:12,d} {fp32:8.2f} {seconds['bf16']:8.2f} {seconds['int8']:8.2f} "
               f"{fp32 / args.steps * 1000:13.1f} {fp32 / seconds['bf16']:11.2f}x {fp32 / seconds['int8']:11.2f}x "
-              f"{fp32 / seconds[kept]:9.2f}x {kept:4s} (speed-ups)")
+              f"{fast:9.2f} {fp32 / fast:9.2f}x {kept} + dpm++2m {FAST_STEPS} (speed-ups)")
     if not args.no_profile:
         profile_step("small" if "small" in args.presets else args.presets[0], args.frames)
 

@@ -195,7 +195,7 @@ def test_fast_means_dpm_solver_in_fewer_steps_and_each_flag_wins(tiny_checkpoint
     """--fast: DPM-Solver++(2M) at FAST_STEPS with precision auto; --steps/--solver/--precision override
     it; the solver and its step count reach the loop and the clip's meta; DDIM's counts stay the
     official respacing's."""
-    from intergen_phys.cli.sample import FAST_STEPS
+    from intergen_phys.model.schedule import FAST_STEPS
     from intergen_phys.sampling import loop
 
     seen = []

@@ -15,7 +15,7 @@ from intergen_phys.cli.common import (
     wrote,
 )
 from intergen_phys.errors import IntergenPhysError
-from intergen_phys.model.schedule import SOLVERS
+from intergen_phys.model.schedule import DDIM_STEPS, FAST_STEPS, SOLVERS
 
 
 def register(sub) -> None:
@@ -36,7 +36,8 @@ def register(sub) -> None:
     p.add_argument("--mm-repeats", type=int, default=30, help="generations per MModality text (default 30)")
     p.add_argument("--mm-times", type=int, default=10, help="MModality pairs (default 10)")
     p.add_argument("--diversity-times", type=int, default=300, help="Diversity pairs (default 300)")
-    p.add_argument("--steps", type=int, default=None, help="solver steps (default 50 with ddim, 15 with dpm++2m)")
+    p.add_argument("--steps", type=int, default=None,
+                   help=f"solver steps (default {DDIM_STEPS} with ddim, {FAST_STEPS} with dpm++2m)")
     p.add_argument("--solver", choices=SOLVERS, default="ddim", help="ddim (official, default) or dpm++2m")
     p.add_argument("--guidance", type=float, default=3.5)
     p.add_argument("--project", default="end4",

@@ -22,12 +22,8 @@ from intergen_phys.cli.common import (
     wrote,
 )
 from intergen_phys.errors import DivergedError, IntergenPhysError, ParameterError
-from intergen_phys.model.schedule import SOLVERS
+from intergen_phys.model.schedule import DDIM_STEPS, FAST_STEPS, SOLVERS
 from intergen_phys.motion.world_check import check_world
-
-#: The official sampler's step count, and the fewest DPM-Solver++(2M) steps measured to give the same
-#: quality (README "Fewer steps": ``scripts/eval_solvers.py``).
-DDIM_STEPS, FAST_STEPS = 50, 15
 
 
 def register(sub) -> None:

@@ -14,6 +14,9 @@ NUM_TRAIN_STEPS = 1000
 #: The samplers the loop can step with: ``ddim`` (the official one, the default) and ``dpm++2m``
 #: (DPM-Solver++(2M) over :meth:`Schedule.log_snr_uniform`).
 SOLVERS = ("ddim", "dpm++2m")
+#: Each solver's default step count: the official DDIM-50, and the fewest DPM-Solver++(2M) steps
+#: measured to match DDIM-50's quality (README "Fewer steps": ``scripts/eval_solvers.py``).
+DDIM_STEPS, FAST_STEPS = 50, 10
 #: Where a log-SNR-spaced schedule starts: the first timestep of the official 50-step DDIM (above
 #: it the cosine schedule's clipped last betas send lambda from -3.5 to -9.9 in 19 steps of pure noise).
 LOG_SNR_TOP_TIMESTEP = 980
