@@ -12,10 +12,10 @@ AVX512_SERVER = AVX2_LAPTOP | {"avx512f", "avx512bw", "avx512vl"}
 SAPPHIRE_RAPIDS = AVX512_SERVER | {"avx512_bf16", "amx_bf16", "amx_tile"}
 
 
-@pytest.mark.parametrize("flags, picked", [(AVX2_LAPTOP, "int8"), (AVX512_SERVER, "int8"),
+@pytest.mark.parametrize("flags, picked", [(AVX2_LAPTOP, "fp32"), (AVX512_SERVER, "fp32"),
                                            (SAPPHIRE_RAPIDS, "bf16"), (AVX2_LAPTOP | {"avx512_bf16"}, "bf16"),
                                            (frozenset({"sse4_2"}), "fp32"), (frozenset(), "fp32")])
-def test_auto_picks_bf16_only_where_native_else_int8_else_fp32(flags, picked):
+def test_auto_picks_bf16_only_where_native_else_fp32_never_int8(flags, picked):
     assert choose("auto", flags).precision == picked
 
 
@@ -45,8 +45,8 @@ def test_cpu_flags_from_cpuinfo_and_the_override(tmp_path, monkeypatch):
 def test_auto_tries_only_what_the_cpu_runs_natively_and_keeps_the_fastest():
     import torch
 
-    assert candidates(AVX2_LAPTOP) == ["fp32", "int8"]
-    assert candidates(SAPPHIRE_RAPIDS) == ["fp32", "bf16", "int8"]
+    assert candidates(AVX2_LAPTOP) == candidates(AVX512_SERVER) == ["fp32"]  # int8 costs quality: never auto
+    assert candidates(SAPPHIRE_RAPIDS) == ["fp32", "bf16"]
     assert candidates(frozenset({"sse4_2"})) == ["fp32"]
     model = torch.nn.Sequential(torch.nn.Linear(8, 8))
     for int8_seconds, picked in ((0.5, "int8"), (2.0, "fp32")):  # a fake clock: fp32 calls take 1 s

@@ -50,9 +50,13 @@ def test_int8_and_auto_precision_are_close_to_fp32_and_recorded(tiny_checkpoint,
     assert 0 < np.abs(int8.joints - fp32.joints).mean() < 0.05  # quantised: close, not equal
     monkeypatch.setenv("INTERGEN_PHYS_CPU_FLAGS", "sse4_2 avx2 fma")  # an AVX2 laptop: no native bf16
     auto = _sampler(tiny_checkpoint, precision="auto").sample(["wave"], frames=16, steps=5)[0]
+    assert auto.meta["precision"]["precision"] == "fp32" and "int8 is never chosen" in auto.meta["precision"]["reason"]
+    assert np.array_equal(auto.joints, fp32.joints)
+    monkeypatch.setenv("INTERGEN_PHYS_CPU_FLAGS", "avx2 avx512_bf16")  # native bf16: both timed, the faster kept
+    auto = _sampler(tiny_checkpoint, precision="auto").sample(["wave"], frames=16, steps=5)[0]
     picked = auto.meta["precision"]["precision"]
-    assert picked in ("fp32", "int8") and "fp32" in auto.meta["precision"]["reason"]  # timed, both named
-    assert np.array_equal(auto.joints, {"fp32": fp32, "int8": int8}[picked].joints)
+    assert picked in ("fp32", "bf16") and "fp32" in auto.meta["precision"]["reason"]
+    assert "bf16" in auto.meta["precision"]["reason"]
 
 
 @pytest.mark.parametrize("strength", ["kinematic", "simulation"])
@@ -210,7 +214,7 @@ def test_fast_means_dpm_solver_in_fewer_steps_and_each_flag_wins(tiny_checkpoint
     assert main(base + ["--fast", "--out", str(tmp_path / "f.npz")]) == EXIT_OK
     meta = load_clip(tmp_path / "f.npz").meta
     assert seen[-1] == ("dpm++2m", FAST_STEPS) and meta["solver"] == "dpm++2m" and meta["steps"] == FAST_STEPS
-    assert meta["precision"]["reason"].startswith("fastest here")
+    assert meta["precision"]["reason"].startswith("auto")  # no native bf16 here: fp32 without timing
     assert main(base + ["--fast", "--steps", "6", "--precision", "fp32", "--out", str(tmp_path / "g.npz")]) == 0
     assert seen[-1] == ("dpm++2m", 6) and load_clip(tmp_path / "g.npz").meta["precision"]["reason"] == "asked for"
     assert main(base + ["--fast", "--solver", "ddim", "--out", str(tmp_path / "h.npz")]) == EXIT_OK

@@ -4,10 +4,13 @@ bf16 is fast only where the CPU multiplies it natively (AVX512_BF16, AMX-BF16); 
 bf16 matrix product is emulated, and a 50-step sample measured five times slower than fp32 on an
 AVX2 EPYC (issue 21). int8 dynamic quantisation of the Linear layers (weights int8, activations
 quantised per call; ``torch.ao.quantization.quantize_dynamic``) runs on fbgemm's AVX2 and AVX-512
-kernels on every x86 CPU. ``precision="auto"`` (``sample --fast``) times one network call in each
-precision this CPU runs natively (:func:`candidates`: fp32, bf16 where native, int8 with AVX2) and
-keeps the fastest (:func:`fastest`), so it is never slower than fp32; :func:`choose` is the same
-choice from the CPU flags alone (bf16 where native, else int8, else fp32). The clip's
+kernels on every x86 CPU, but it costs quality: on the shipped model (``scripts/eval_solvers.py
+--int8``) skate rose 7.9 -> 20.7 mm, the skate flag 45 -> 88 % of samples, bone drift 41 -> 89 %, and
+the samples that do what their text says fell 98 -> 70 %. So ``precision="auto"`` (``sample --fast``)
+chooses only among the precisions that keep the model's output: it times one network call in fp32
+and, where the CPU has it natively, bf16 (:func:`candidates`), and keeps the faster
+(:func:`fastest`), never slower than fp32; :func:`choose` is the same choice from the CPU flags
+alone (bf16 where native, else fp32). int8 runs only when asked for. The clip's
 ``meta["precision"]`` records what ran and why.
 """
 
@@ -24,8 +27,6 @@ import torch
 PRECISIONS = ("fp32", "bf16", "int8", "auto")
 #: CPU flags (as Linux's /proc/cpuinfo names them) that multiply bf16 natively.
 NATIVE_BF16_FLAGS = frozenset({"avx512_bf16", "amx_bf16"})
-#: Flags fbgemm's int8 kernels need (AVX2 or better).
-INT8_FLAGS = frozenset({"avx2", "avx512f"})
 
 
 def cpu_flags(cpuinfo: str | Path = "/proc/cpuinfo") -> frozenset[str]:
@@ -57,14 +58,9 @@ class Choice:
 
 
 def candidates(flags: frozenset[str]) -> list[str]:
-    """The precisions worth trying on a CPU with ``flags``: fp32 always, bf16 where it is native,
-    int8 where fbgemm's AVX2 kernels run."""
-    out = ["fp32"]
-    if NATIVE_BF16_FLAGS & flags:
-        out.append("bf16")
-    if INT8_FLAGS & flags:
-        out.append("int8")
-    return out
+    """The precisions ``auto`` tries on a CPU with ``flags``: fp32 always, bf16 where it is native
+    (int8 never: its quality cost, module docstring)."""
+    return ["fp32", "bf16"] if NATIVE_BF16_FLAGS & flags else ["fp32"]
 
 
 def fastest(model: torch.nn.Module, names: list[str], inputs: tuple, repeats: int = 3,
@@ -95,7 +91,11 @@ def resolve(requested: str, model: torch.nn.Module, inputs: tuple) -> tuple[Choi
     choice = choose(requested, flags)
     if requested != "auto":
         return choice, prepare(model, choice.precision)
-    name, seconds, nets = fastest(model, candidates(flags), inputs)
+    names = candidates(flags)
+    if names == ["fp32"]:  # nothing to time against
+        return Choice("fp32", "auto: no native bf16 here, and int8 is never chosen for you (it costs quality)"), \
+            prepare(model, "fp32")
+    name, seconds, nets = fastest(model, names, inputs)
     timings = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in seconds.items())
     frames = inputs[0].shape[1]
     return Choice(name, f"fastest here of one network call at {frames} frames: {timings}"), nets[name]
@@ -117,9 +117,7 @@ def choose(requested: str, flags: frozenset[str] | None = None) -> Choice:
         return Choice(requested, "asked for")
     if native:
         return Choice("bf16", f"fastest here: native bf16 ({', '.join(native)})")
-    if INT8_FLAGS & flags:
-        return Choice("int8", "fastest here: no native bf16, int8 Linear kernels (AVX2)")
-    return Choice("fp32", "no native bf16 and no AVX2 for int8 kernels")
+    return Choice("fp32", "no native bf16 (int8 is never chosen for you: it costs quality)")
 
 
 def emulated_bf16_warning(choice: Choice) -> str | None:
@@ -156,5 +154,5 @@ def prepare(model: torch.nn.Module, precision: str):
     raise ValueError(f"unresolved precision {precision!r}")
 
 
-__all__ = ["Choice", "INT8_FLAGS", "NATIVE_BF16_FLAGS", "PRECISIONS", "candidates", "choose", "cpu_flags",
+__all__ = ["Choice", "NATIVE_BF16_FLAGS", "PRECISIONS", "candidates", "choose", "cpu_flags",
            "emulated_bf16_warning", "fastest", "prepare", "resolve"]
