@@ -102,3 +102,59 @@ def test_hand_length_is_a_fraction_of_stature_from_the_leg():
     assert 0.16 < reference < 0.19
     longer = scaled_offsets(None) * 1.1
     assert hand_length(longer) == pytest.approx(1.1 * reference)
+
+
+def _brute_force_body(scene, poses, geom, body, reach):
+    """What hand_contacts gives one hand against the other body, every body capsule measured."""
+    from intergen_phys.physics.capsules import capsule_distance, geom_capsules
+    from intergen_phys.physics.hands import hand_poses
+
+    mine = hand_poses(scene, poses, geom)
+    p, q, r = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, body)
+    to_wrist = capsule_distance(mine.wrist[:, None], mine.wrist[:, None], 0.0, p, q, r)
+    near = np.flatnonzero(to_wrist.min(axis=1) < reach(mine))
+    if not near.size:
+        return near, np.zeros(0), np.zeros(0)
+    d = capsule_distance(mine.wrist[near, None, None], mine.tips[near, :, None], mine.radius, p[near, None],
+                         q[near, None], r)  # (N, K, G)
+    natural = d[:, :NATURAL].reshape(len(near), -1)
+    return near, natural.min(axis=1), np.clip(-d.min(axis=2).max(axis=1), 0, None)
+
+
+def _walkers_meeting(frames: int = 150) -> np.ndarray:
+    from intergen_phys.data.synthetic import walk
+
+    a = walk(frames, start=(0.0, -1.2), heading=0.0, stop_after=frames // 3)
+    b = walk(frames, start=(0.1, 1.2), heading=np.pi, stop_after=frames // 3, phase=np.pi)
+    return np.stack([a, b])
+
+
+@pytest.mark.parametrize("files", [("pairs30/22_07.bvh", "pairs30/23_07.bvh"), "walkers"])
+def test_measuring_only_the_capsules_a_pose_can_reach_first_is_exact(files):
+    """hand_contacts measures, per frame, only the body capsules within the hand's length of the one
+    nearest the wrist; measuring every capsule gives the same distances and depths."""
+    from intergen_phys.formats.convert import bvh_to_clip
+    from intergen_phys.physics.hands import HAND_SEGMENTS, hand_contacts
+    from intergen_phys.physics.retarget import retarget, scene_for
+    from intergen_phys.physics.scene import run_poses
+
+    joints = _walkers_meeting() if files == "walkers" else bvh_to_clip([need(CMU / f) for f in files]).joints
+    scene = scene_for(joints)
+    poses = run_poses(scene, retarget(scene, joints))
+    hands = [set(int(g) for g in scene.geom_ids(p, HAND_SEGMENTS)) for p in range(2)]
+    contacts = hand_contacts(scene, poses)
+    checked = 0
+    for person in range(2):
+        body = np.array([g for g in np.flatnonzero(scene.geom_person == 1 - person) if g not in hands[1 - person]])
+        for geom in hands[person]:
+            # the hand's entry against the body (its hand-hand entries name a hand as nearest)
+            got = next(h for h in contacts if h.hand == geom and np.isin(h.nearest, body).all())
+
+            def reach(mine):
+                return np.linalg.norm(mine.tips[:, 0] - mine.wrist, axis=-1).max() + mine.radius + 0.02
+
+            near, distance, depth = _brute_force_body(scene, poses, geom, body, reach)
+            np.testing.assert_array_equal(got.distance[near], distance)
+            np.testing.assert_array_equal(got.depth[near], depth)
+            checked += len(near)
+    assert checked > 30  # the hands were near the other body in many frames

@@ -106,12 +106,6 @@ class HandContact:
     nearest: np.ndarray
 
 
-def _reachable(wrist: np.ndarray, reach: float, caps: tuple) -> np.ndarray:
-    """Frames in which some capsule of ``caps`` lies within ``reach`` (m) of the wrist."""
-    p, q, r = caps
-    return capsule_distance(wrist[:, None], wrist[:, None], 0.0, p, q, r).min(axis=1) < reach
-
-
 def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -> list[HandContact]:
     """Every hand of each person against the other person's body and against each of its hands.
 
@@ -129,17 +123,27 @@ def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -
         body_caps = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, body)
         for geom in hands[person]:
             mine = posed[int(geom)]
-            reach = np.linalg.norm(mine.tips[:, 0] - mine.wrist, axis=-1).max() + mine.radius + reach_margin
+            length = np.linalg.norm(mine.tips[:, 0] - mine.wrist, axis=-1).max()
+            reach = length + mine.radius + reach_margin
             p, q, r = body_caps
             straight = capsule_distance(mine.wrist[:, None], mine.tips[:, 0, None], mine.radius, p, q, r)  # (T, G)
             distance, nearest, depth = straight.min(axis=1), body[straight.argmin(axis=1)], np.zeros(frames)
-            near = np.flatnonzero(_reachable(mine.wrist, reach, body_caps))
+            to_wrist = capsule_distance(mine.wrist[:, None], mine.wrist[:, None], 0.0, p, q, r)  # (T, G)
+            near = np.flatnonzero(to_wrist.min(axis=1) < reach)
             if near.size:
+                # Every pose is a segment from the wrist within ``length`` of it, so a capsule whose
+                # wrist distance exceeds the nearest one's by more than ``length`` is never any pose's
+                # nearest (it is at least that far minus ``length``; the nearest at most that far):
+                # only the capsules within that band are measured, and the result is exact.
+                wd = to_wrist[near]
+                band = int((wd <= wd.min(axis=1, keepdims=True) + length).sum(axis=1).max())
+                order = np.argsort(wd, axis=1, kind="stable")[:, :band]  # (N, M): the M nearest per frame
+                at = near[:, None]
                 d = capsule_distance(mine.wrist[near, None, None], mine.tips[near, :, None], mine.radius,
-                                     p[near, None], q[near, None], r)  # (N, K, G)
+                                     p[at, order][:, None], q[at, order][:, None], r[order][:, None])  # (N, K, M)
                 natural = d[:, :NATURAL].reshape(len(near), -1)
                 distance[near] = natural.min(axis=1)
-                nearest[near] = body[natural.argmin(axis=1) % len(body)]
+                nearest[near] = body[order[np.arange(len(near)), natural.argmin(axis=1) % band]]
                 depth[near] = np.clip(-d.min(axis=2).max(axis=1), 0, None)
             out.append(HandContact(int(geom), distance, depth, nearest))
             if person == 1:
