@@ -68,10 +68,9 @@ def interhuman_root(tmp_path):
     return root
 
 
-@pytest.fixture
-def tiny_checkpoint(tmp_path):
-    """A tiny random denoiser checkpoint (32-d text) with a flat normaliser: sampling without the model's cost."""
-    import numpy as np
+def write_tiny_checkpoint(path: Path, info: dict | None = None) -> Path:
+    """A tiny random denoiser checkpoint (32-d text) with a flat normaliser at ``path``: sampling
+    without the model's cost (``info``: the checkpoint's info, e.g. ``max_length``)."""
     import torch
 
     from intergen_phys.model.checkpoint import save_checkpoint
@@ -83,6 +82,11 @@ def tiny_checkpoint(tmp_path):
     with torch.no_grad():
         for p in model.parameters():
             p.normal_(0, 0.05)
-    path = tmp_path / "tiny.pt"
-    save_checkpoint(path, model, "tiny", Normalizer(np.zeros(262), np.full(262, 0.1)))
+    save_checkpoint(path, model, "tiny", Normalizer(np.zeros(262), np.full(262, 0.1)), info=info)
     return path
+
+
+@pytest.fixture
+def tiny_checkpoint(tmp_path):
+    """:func:`write_tiny_checkpoint` in the test's folder."""
+    return write_tiny_checkpoint(tmp_path / "tiny.pt")

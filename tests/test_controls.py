@@ -4,14 +4,12 @@ import json
 
 import numpy as np
 import pytest
-import torch
+from conftest import write_tiny_checkpoint
 
 from intergen_phys.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from intergen_phys.data.synthetic import example_pair
 from intergen_phys.errors import ParameterError
 from intergen_phys.formats.clip import Clip, load_clip
-from intergen_phys.model.checkpoint import save_checkpoint
-from intergen_phys.model.denoiser import InterDenoiser, preset
 from intergen_phys.motion.heading import FloorFrame, facing, yaw_of
 from intergen_phys.motion.normalizer import Normalizer
 from intergen_phys.physics.project import ProjectionParams
@@ -30,14 +28,7 @@ from intergen_phys.sampling.sampler import Sampler
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    torch.manual_seed(0)
-    model = InterDenoiser(preset("tiny", text_dim=32))
-    with torch.no_grad():
-        for p in model.parameters():
-            p.normal_(0, 0.05)
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, model, "tiny", Normalizer(np.zeros(262), np.full(262, 0.1)), info={"max_length": 40})
-    return path
+    return write_tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt", info={"max_length": 40})
 
 
 def _partner(frames=30):
