@@ -83,7 +83,7 @@ def main() -> None:
     print(f"{args.steps}-step guided DDIM (CFG batch of 2, both persons batched), {args.frames} frames, "
           f"{torch.get_num_threads()} threads")
     print(f"--fast tries here: {', '.join(candidates(cpu_flags()))} (one timed network call each, keeps the "
-          "fastest: the --fast column is the one it keeps for that preset)")
+          "fastest: the precision the --fast column runs in)")
     print(f"{'preset':8s} {'params':>12s} {'fp32 s':>8s} {'bf16 s':>8s} {'int8 s':>8s} {'fp32 ms/step':>13s} "
           f"{'bf16 / fp32':>12s} {'int8 / fp32':>12s} {'--fast s':>9s} {'--fast / fp32':>14s}")
     for name in args.presets:
