@@ -16,6 +16,7 @@ alone (bf16 where native, else fp32). int8 runs only when asked for. The clip's
 
 from __future__ import annotations
 
+import copy
 import os
 import time
 import warnings
@@ -129,10 +130,11 @@ def emulated_bf16_warning(choice: Choice) -> str | None:
 
 
 class _CastModel:
-    """Runs the network in ``dtype`` while the sampler keeps float32 tensors."""
+    """Runs a copy of the network in ``dtype`` while the sampler keeps float32 tensors (a copy:
+    ``Module.to`` casts in place, and ``auto`` times fp32 on the same model before or after)."""
 
     def __init__(self, model: torch.nn.Module, dtype: torch.dtype) -> None:
-        self.model, self.dtype = model.to(dtype), dtype
+        self.model, self.dtype = copy.deepcopy(model).to(dtype), dtype
 
     def __call__(self, x, t, cond, mask=None):
         mask = None if mask is None else mask.to(self.dtype)
