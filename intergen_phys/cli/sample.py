@@ -142,6 +142,7 @@ def sample(args: argparse.Namespace) -> int:
     from intergen_phys.sampling.precision import emulated_bf16_warning
     from intergen_phys.sampling.sampler import (
         Sampler,
+        check_overlap,
         check_timeline,
         read_prompts_file,
         read_timeline,
@@ -197,10 +198,8 @@ def sample(args: argparse.Namespace) -> int:
     controls.check(frames)
     if timeline:
         check_timeline(timeline, frames)
-    window = args.window or sampler.window
-    if args.overlap is not None and not 0 < args.overlap < window:  # as sample_long would, but now
-        raise ParameterError("overlap", f"must be in 1..{window - 1} (less than the window of {window}), "
-                             f"got {args.overlap}")
+    if args.overlap is not None:  # as sample_long would, but before the estimate
+        check_overlap(args.overlap, args.window or sampler.window)
     # Timing one network call is only worth it where the loops make many (a 50-step clip and up).
     many = len(texts) * steps >= ESTIMATE_FROM_CALLS or frames > sampler.window
     estimate = sampler.estimate_seconds(len(texts), frames, steps, args.batch_size, args.window,

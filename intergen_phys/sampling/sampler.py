@@ -264,9 +264,7 @@ class Sampler:
         controls = controls or Controls()
         window = window or self.window
         overlap = window // 4 if overlap is None else overlap
-        if not 0 < overlap < window:
-            raise ParameterError("overlap", f"must be in 1..{window - 1} (less than the window of {window}), "
-                                 f"got {overlap}")
+        check_overlap(overlap, window)
         if window > self.window:
             raise ParameterError("window", f"{window} is longer than the model's {self.window} frames")
         timeline = check_timeline(timeline, frames)
@@ -314,6 +312,13 @@ def check_guidance(guidance: float) -> None:
     conditional one without guidance; below 0 pushes away from the text)."""
     if not np.isfinite(guidance) or guidance < 0:
         raise ParameterError("guidance", f"must be a number >= 0 (1 = no guidance, 3.5 the default), got {guidance}")
+
+
+def check_overlap(overlap: int, window: int) -> None:
+    """A long sequence's ``overlap``: frames each window shares with the previous, 1..window-1."""
+    if not 0 < overlap < window:
+        raise ParameterError("overlap", f"must be in 1..{window - 1} (less than the window of {window}), "
+                             f"got {overlap}")
 
 
 def check_length(frames: int, steps: int) -> None:
