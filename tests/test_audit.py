@@ -40,7 +40,7 @@ def test_folder_with_bad_items(clip_folder, tmp_path, capsys):
     assert set(report["clips"]) == {"good", "nested/good2"}
     assert set(report["bad"]) == {"corrupt", "nan", "shape"}
     assert "NaN" in report["bad"]["nan"] and "(2, T, 22, 3)" in report["bad"]["shape"]
-    assert set(report["summary"]["artifact_rates"]) == {"penetration", "ground_penetration", "float", "skate",
+    assert set(report["summary"]["artifact_rates"]) == {"penetration", "ground_penetration", "float", "skate", "slide",
                                                         "bone_drift", "hover", "jitter", "teleport", "glide"}
     assert (out / "report.csv").read_text().startswith("clip,source,frames,fps,persons")
     assert "## Bad items" in (out / "report.md").read_text()

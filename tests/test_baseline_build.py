@@ -28,6 +28,7 @@ DOCUMENTED_RULES = {  # q, margin, floor (a cap where less is worse), lower_is_w
     "ground_penetrate_mm": (0.99, 1.5, 2.0, False),
     "float_unsupported_mm": (0.5, 1.0, 1.0, False),
     "skate_load_relative": (0.99, 1.25, 0.3, False),
+    "stance_drift_mps": (0.95, 1.25, 0.06, False),
     "bone_length_std_max_mm": (0.95, 1.5, 5.0, False),
     "jitter_relative": (0.95, 1.5, 1.0, False),
     "pelvis_accel_max": (0.95, 1.5, 20.0, False),
@@ -85,7 +86,8 @@ def test_distributions_over_clips_and_per_activity(built):
     for metric in BASELINE_METRICS:
         values = np.array([c[metric] for c in built["per_clip"].values() if c[metric] is not None])
         stats = built["metrics"][metric]
-        assert stats["n"] == len(values) and (len(values) == 4 or metric in ("swing_clearance_m", "steps_per_m"))
+        assert stats["n"] == len(values) and (
+            len(values) == 4 or metric in ("swing_clearance_m", "steps_per_m", "stance_drift_mps"))
         assert stats["mean"] == pytest.approx(values.mean())
         assert stats["median"] == pytest.approx(np.median(values))
         assert stats["max"] == pytest.approx(values.max())

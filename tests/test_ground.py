@@ -146,6 +146,46 @@ def test_a_dragged_planted_foot_skates_under_load():
     assert "skate" not in measure(_dragged_foot(0.0), FPS).flags
 
 
+def _creeping(speed, frames=60):
+    """A still body that creeps over the floor on its planted feet at ``speed`` (m/s), whole body."""
+    joints = standing(frames)
+    joints += (np.arange(frames) * speed / FPS)[:, None, None] * np.array([0.6, 0.0, 0.8])
+    return joints[None]
+
+
+def test_a_body_creeping_on_planted_feet_slides():
+    """10 cm/s of creep: the per-frame slip relative to the body's speed stays under the skate
+    threshold, the summed drift of the quiet feet reads the speed itself."""
+    limit = MetricParams().thresholds["stance_drift_mps"]
+    creep = measure(_creeping(0.10), FPS)
+    assert creep.metrics["stance_drift_mps"] == pytest.approx(0.10, abs=0.005)
+    assert "slide" in creep.flags and "skate" not in creep.flags
+    slow = measure(_creeping(0.05), FPS).metrics["stance_drift_mps"]
+    assert slow == pytest.approx(0.05, abs=0.005) and slow < limit
+    assert measure(_creeping(0.0), FPS).metrics["stance_drift_mps"] == pytest.approx(0.0, abs=1e-6)
+    # Capture noise: the whole body 1 cm to the side every other frame (0.3 m/s of per-frame slip).
+    noisy = standing(60)[None]
+    noisy[:, 1::2] += np.array([0.01, 0.0, 0.0])
+    shaken = measure(noisy, FPS).metrics["stance_drift_mps"]
+    assert shaken < 0.01 and shaken < limit
+
+
+def test_quiet_drift_sums_the_drifts_of_quiet_stances_only():
+    from intergen_phys.physics.ground import quiet_drift
+
+    def stance(foot, frames, drift, passing=0.1):
+        return {"person": 0, "foot": foot, "frames": frames, "drift_m": drift, "passing_mps": passing}
+
+    # Noise that goes back and forth cancels; a drift that keeps its direction adds up.
+    assert quiet_drift([stance(0, 31, [0.02, 0.0]), stance(0, 31, [-0.02, 0.0])], FPS) == {(0, 0): 0.0}
+    drift = quiet_drift([stance(0, 31, [0.02, 0.0]), stance(0, 31, [0.02, 0.0])], FPS)
+    assert drift[(0, 0)] == pytest.approx(0.04 * FPS / 60)
+    # Stances the body passes over at walking speed are left out; too little quiet stance is no figure.
+    assert quiet_drift([stance(0, 60, [0.3, 0.0], passing=1.2)], FPS) == {}
+    assert quiet_drift([stance(1, 30, [0.02, 0.0])], FPS) == {}  # 29 frame steps: 0.97 s < 1 s
+    assert quiet_drift([stance(1, 31, [0.02, 0.0])], FPS) == {(0, 1): pytest.approx(0.02)}
+
+
 def _rolling_step(frames=36):
     """A stance: the body moves 10 cm forward over the left foot, which rolls over the floor:
     toes up 15 degrees on the heel, flat, then heel up 30 degrees on the ball (the toe joint,
@@ -179,6 +219,8 @@ def test_a_rolling_heel_to_toe_step_does_not_skate():
     joints = _rolling_step()
     m = measure(joints, FPS)
     assert m.metrics["skate_load_mps"] < 0.05 and "skate" not in m.flags
+    # The body passes over the foot slowly (8 cm/s): a quiet stance, whose roll is no slide.
+    assert m.metrics["stance_drift_mps"] < 0.02 and "slide" not in m.flags
     ankle = joints[0, :, ANKLES[0]]
     assert np.linalg.norm(ankle[-1] - ankle[0]) > 0.05  # the foot really rolls: the ankle travels
 
@@ -258,3 +300,21 @@ def test_real_capture_baseline_reproduces_the_shipped_thresholds(cmu_dir):
     for artifact, clips in rebuilt["real_clips_flagged"].items():
         assert set(clips) == genuine.get(artifact, set()), artifact
     json.dumps(rebuilt)  # the baseline is plain data
+
+
+@pytest.mark.parametrize("trial", ["10_04", "13_13", "13_40"])
+def test_real_standing_clips_do_not_slide_until_a_slide_is_planted(cmu_dir, trial):
+    """Real capture of a person standing on its feet (a walk's pauses, before and after a jump):
+    not flagged; the same clip creeping over the floor at 10 cm/s is, at 5 cm/s (inside real
+    capture's own drift) it is not."""
+    from intergen_phys.audit.plant import slide
+    from intergen_phys.formats.convert import bvh_to_clip
+
+    clip = bvh_to_clip([cmu_dir / "single" / f"{trial}.bvh"])
+    joints = clip.joints.astype(float)
+    real = measure(joints, clip.fps)
+    assert real.metrics["stance_drift_mps"] < 0.03 and "slide" not in real.flags
+    for speed, flagged in ((0.10, True), (0.05, False)):
+        planted = measure(slide(joints, speed, np.random.default_rng(0)), clip.fps)
+        assert planted.metrics["stance_drift_mps"] == pytest.approx(speed, abs=0.03)
+        assert ("slide" in planted.flags) is flagged, speed

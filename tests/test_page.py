@@ -94,6 +94,18 @@ def test_marks_only_for_the_clips_flags_a_whole_clip_flag_spans_it_skate_marks_i
     assert flagged_frames(result, high) == {"skate": [[5, 14]]}
 
 
+def test_slide_marks_the_quiet_stances_of_the_foot_that_drifts():
+    clip = example_pair(60)
+    result = measure(clip.joints, clip.fps)
+    result.per_frame["stances"] = [
+        {"person": 0, "foot": 0, "start": 0, "frames": 40, "passing_mps": 0.05, "drift_m": [0.1, 0.0]},
+        {"person": 0, "foot": 0, "start": 45, "frames": 10, "passing_mps": 1.2, "drift_m": [0.3, 0.0]},  # walking
+        {"person": 1, "foot": 1, "start": 10, "frames": 40, "passing_mps": 0.05, "drift_m": [0.0, 0.01]}]
+    result.flags = ["slide"]
+    params = MetricParams(thresholds={"stance_drift_mps": 0.05})  # drifts: 0.077 and 0.008 m/s
+    assert flagged_frames(result, params) == {"slide": [[0, 39]]}
+
+
 def test_audit_writes_the_page_its_data_and_no_html_skips_it(tmp_path, capsys):
     folder = tmp_path / "clips"
     example_pair(40).save(folder / "clean.npz")

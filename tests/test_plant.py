@@ -29,7 +29,8 @@ def test_each_planter_plants_its_size():
     assert noisy.std() == pytest.approx(0.01, rel=0.05)
     jumped = np.linalg.norm((teleport(one, 0.3, _rng()) - one)[0, :, 0], axis=-1)
     assert (jumped > 0.29).sum() == 1
-    assert set(PLANTERS) == {"hover", "slide", "stretch", "shift_into", "jitter", "teleport", "shuffle"}
+    assert set(PLANTERS) == {"hover", "slide", "slide while travelling", "stretch", "shift_into", "jitter", "teleport",
+                             "shuffle"}
     lifted = shuffle(one, 0.01, _rng())
     for toe in (10, 11):
         assert np.ptp(one[0, :, toe, 1]) > 0.02 and np.ptp(lifted[0, :, toe, 1]) == pytest.approx(0.01)

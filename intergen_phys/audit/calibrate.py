@@ -26,8 +26,8 @@ BASELINE_METRICS = (
     "penetration_frame_ratio", "collision_rate", "penetration_sum_m", "penetration_max_m", "separation_depth_max_m",
     "contact_frame_ratio",
     "ground_penetrate_mm", "float_mm", "float_unsupported_mm", "skate_mm", "skate_ratio", "skate_load_mps",
-    "skate_load_relative", "phys_err_mm", "bone_length_std_max_mm", "bone_length_std_mean_mm", "jitter",
-    "jitter_relative", "pelvis_accel_max", "lowest_point_median_mm", "swing_clearance_m", "steps_per_m",
+    "skate_load_relative", "stance_drift_mps", "phys_err_mm", "bone_length_std_max_mm", "bone_length_std_mean_mm",
+    "jitter", "jitter_relative", "pelvis_accel_max", "lowest_point_median_mm", "swing_clearance_m", "steps_per_m",
 )
 
 
@@ -71,6 +71,7 @@ THRESHOLD_RULES: dict[str, ThresholdRule] = {
     "ground_penetrate_mm": ThresholdRule(0.99, 1.5, 2.0, "1.5 x the real 99th percentile, at least 2 mm"),
     "float_unsupported_mm": ThresholdRule(0.5, 1.0, 1.0, "unexplained flight worth more than 1 mm on average"),
     "skate_load_relative": ThresholdRule(0.99, 1.25, 0.3, "1.25 x the real 99th percentile, at least 0.3"),
+    "stance_drift_mps": ThresholdRule(0.95, 1.25, 0.06, "1.25 x the real 95th percentile, at least 6 cm/s"),
     "bone_length_std_max_mm": ThresholdRule(0.95, 1.5, 5.0, "1.5 x the real 95th percentile, at least 5 mm"),
     "jitter_relative": ThresholdRule(0.95, 1.5, 1.0, "1.5 x the real 95th percentile"),
     "pelvis_accel_max": ThresholdRule(0.95, 1.5, 20.0, "1.5 x the real 95th percentile, at least 20 m/s^2"),

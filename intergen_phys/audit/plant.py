@@ -26,7 +26,9 @@ def hover(joints: np.ndarray, height_m: float, rng: np.random.Generator) -> np.n
 
 def slide(joints: np.ndarray, speed_mps: float, rng: np.random.Generator) -> np.ndarray:
     """Person 1 drifts over the floor at ``speed_mps`` in a random horizontal direction, whole
-    body: each planted foot slides by that speed while it bears weight."""
+    body: each planted foot slides by that speed while it bears weight. Where the person stands
+    still on its feet the ``slide`` flag should see it; where it walks or runs, the ``skate``
+    flag would have to (real capture's own walking feet roll and slip at 0.2-0.7 m/s)."""
     out = joints.copy()
     angle = rng.uniform(0, 2 * np.pi)
     direction = np.array([np.cos(angle), 0.0, np.sin(angle)])
@@ -120,7 +122,8 @@ class Planter:
 
 PLANTERS: dict[str, Planter] = {
     "hover": Planter(hover, "hover", (0.02, 0.05, 0.10), "m"),
-    "slide": Planter(slide, "skate", (0.05, 0.10, 0.20), "m/s"),
+    "slide": Planter(slide, "slide", (0.05, 0.10, 0.20), "m/s", needs="stance_drift_mps"),
+    "slide while travelling": Planter(slide, "skate", (0.05, 0.10, 0.20), "m/s", needs="swing_clearance_m"),
     "stretch": Planter(stretch, "bone_drift", (0.01, 0.02, 0.03), "m"),
     "shift_into": Planter(shift_into, "penetration", (0.01, 0.02, 0.05), "m", pairs_only=True),
     "jitter": Planter(jitter, "jitter", (0.005, 0.01, 0.02), "m"),

@@ -95,6 +95,15 @@ def flagged_frames(result: ClipMetrics, params: MetricParams) -> dict[str, list[
             stances = [st for st in pf["stances"] if st["relative"] > limit] or _worst_foot_stances(pf["stances"])
             for stance in stances:
                 mask[stance["start"]:stance["start"] + stance["frames"]] = True
+        elif flag == "slide":
+            mask = np.zeros(frames, dtype=bool)
+            limit = thresholds.get(ARTIFACTS["slide"], -np.inf)
+            drift = ground.quiet_drift(pf["stances"], m["fps"], params.ground)
+            sliding = {foot for foot, speed in drift.items() if speed > limit} or set(drift)
+            for stance in pf["stances"]:
+                if (stance["person"], stance["foot"]) in sliding and \
+                        stance["passing_mps"] < params.ground.quiet_passing_mps:
+                    mask[stance["start"]:stance["start"] + stance["frames"]] = True
         elif flag == "glide":
             mask = np.asarray(pf["travelling"]).any(axis=0)
         else:

@@ -35,6 +35,23 @@ ones below judge what the published ones only threshold:
   medians: 0.01-0.06 m/s standing, 0.2-0.4 walking, 0.3-1.1 running; the 30 fps conversion
   blurs heel strike and toe-off and skeleton fits drift), and relative to it the real
   distribution is one.
+* **Drift of a quiet foot.** A slow slide (a body that creeps over the floor on planted feet at
+  a few cm/s) hides in the per-frame slip, whose noise on real capture is 1-2 cm per frame. It
+  does not hide over a whole stance: noise comes and goes, a slide adds up. A stance's drift is
+  the horizontal displacement, from its first frame to its last, of the sole point that moved
+  least (a foot that pivots on its ball or heel has one that stays; summing the per-frame
+  pivot's steps instead, as a first version did, read a 10 cm/s slide as 5-9.6 cm/s: the foot's
+  small turns let another point move less in each frame). A stance is
+  *quiet* when the pelvis passes over the foot slower than ``quiet_passing_mps`` (0.3 m/s: the
+  body stands on it). In a walk it passes at the walking speed, the foot rolls from heel to toe
+  and no point of the capsule sole stays for the whole stance: real walking and running stances
+  read a median 0.38 m/s (quartiles 0.17-0.59) this way, the order of any slide worth flagging,
+  so those are left to the relative slip. A foot's *drift* is the length of the
+  sum of its quiet stances' drifts divided by their duration (m/s), measured where
+  the quiet stances last at least ``min_quiet_s`` (1 s: over half a second real quiet feet read
+  up to 0.10 m/s, over a second at most 0.09). Real capture: 0-0.035 m/s on most standing,
+  gesturing and jumping clips, 0.06-0.065 on a tiptoe reach and a hand on a shoulder, 0.09 on
+  one slow Bandai walk; a slide reads its own speed, plus or minus the clip's own drift.
 
 The centre of mass is the mass-weighted mean of the person's bodies (MuJoCo's body masses
 from the capsules at 1000 kg/m^3).
@@ -63,6 +80,8 @@ class GroundParams:
     support_band_m: float = 0.03         # a foot this close to the lowest body point bears weight
     min_stance_frames: int = 4           # shorter runs of support are transitions
     slip_speed_offset_mps: float = 0.2   # relative slip = slip / (passing speed + this)
+    quiet_passing_mps: float = 0.3       # a stance the pelvis passes slower than this is quiet
+    min_quiet_s: float = 1.0             # a foot's drift needs this much quiet stance
 
 
 def lowest_points(scene: Scene, poses: PoseResult) -> np.ndarray:
@@ -174,11 +193,11 @@ def flights(lowest: np.ndarray, com: np.ndarray, fps: float, params: GroundParam
 SOLE_SAMPLES = np.linspace(0.0, 1.0, 9)
 
 
-def sole_slip(scene: Scene, poses: PoseResult, person: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per foot: height of the sole's lowest point ``(T, 2)`` and the sole's slip to the next
+def sole_slip(scene: Scene, poses: PoseResult, person: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per foot: height of the sole's lowest point ``(T, 2)``, the sole's slip to the next
     frame ``(T-1, 2)`` (m, horizontal): the smallest horizontal displacement of any point of
     the sole (:data:`SOLE_SAMPLES` along the foot capsule's underside, each carried rigidly
-    with the foot).
+    with the foot), and where those points are ``(T, 2, S, 2)`` (m, x and y).
 
     Why the smallest: static friction holds a foot wherever some part of its sole stays put. A
     foot rolling over heel, flat sole, ball and tip always has such a pivot; a foot dragged
@@ -195,16 +214,18 @@ def sole_slip(scene: Scene, poses: PoseResult, person: int) -> tuple[np.ndarray,
     turned_down = minimal_rotation(axis[:-1], axis[1:]) @ down  # (T-1, 2, 3)
     carried = p[1:, :, None] + s * (q - p)[1:, :, None] + r[None, :, None, None] * turned_down[:, :, None]
     slip = np.linalg.norm((carried - sole[:-1])[..., :2], axis=-1).min(axis=-1)
-    return np.minimum(p[..., 2], q[..., 2]) - r[None], slip
+    return np.minimum(p[..., 2], q[..., 2]) - r[None], slip, sole[..., :2]
 
 
 @dataclass
 class Stances:
-    """Load-bearing stances of every foot: ``bearing`` ``(P, T, 2)``, one entry per stance, and
-    every foot's sole slip to the next frame ``slip`` ``(P, T-1, 2)`` (m, :func:`sole_slip`)."""
+    """Load-bearing stances of every foot: ``bearing`` ``(P, T, 2)``, one entry per stance (its
+    ``passing_mps``: how fast the pelvis passes over the foot; ``drift_m``: ``[x, y]`` from its
+    first frame to its last of the sole point that moved least, m), and every foot's sole slip to
+    the next frame ``slip`` ``(P, T-1, 2)`` (m, :func:`sole_slip`)."""
 
     bearing: np.ndarray
-    stances: list[dict]  # person, foot (0 left, 1 right), start, frames, slip_mps, relative
+    stances: list[dict]  # person, foot, start, frames, slip_mps, relative, passing_mps, drift_m
     slip: np.ndarray
 
 
@@ -217,7 +238,7 @@ def stances(scene: Scene, poses: PoseResult, pelvis_xy: np.ndarray, lowest: np.n
     slips = np.zeros((persons, max(frames - 1, 0), 2))
     found: list[dict] = []
     for person in range(persons):
-        height, slip = sole_slip(scene, poses, person)
+        height, slip, sole_xy = sole_slip(scene, poses, person)
         slips[person] = slip
         on = (height <= lowest[person, :, None] + params.support_band_m) & (
             lowest[person, :, None] <= params.air_height_m)
@@ -231,8 +252,25 @@ def stances(scene: Scene, poses: PoseResult, pelvis_xy: np.ndarray, lowest: np.n
                 if stop - start + 1 < params.min_stance_frames:
                     continue
                 median = float(np.median(slip[start:stop, side]) * fps)
-                passing = min(float(over_floor[start:stop].mean()), float(over_foot[start:stop, side].mean()))
+                passing_foot = float(over_foot[start:stop, side].mean())
+                passing = min(float(over_floor[start:stop].mean()), passing_foot)
                 relative = median / (passing + params.slip_speed_offset_mps)
+                moved = sole_xy[stop, side] - sole_xy[start, side]  # (S, 2) over the stance
+                drift = moved[np.linalg.norm(moved, axis=-1).argmin()]
                 found.append({"person": person, "foot": side, "start": int(start), "frames": int(stop - start + 1),
-                              "slip_mps": round(median, 4), "relative": round(relative, 4)})
+                              "slip_mps": round(median, 4), "relative": round(relative, 4),
+                              "passing_mps": round(passing_foot, 4), "drift_m": [round(float(d), 5) for d in drift]})
     return Stances(bearing, found, slips)
+
+
+def quiet_drift(stances: list[dict], fps: float, params: GroundParams = GroundParams()) -> dict[tuple[int, int], float]:
+    """Per (person, foot) with at least ``min_quiet_s`` of quiet stances: the foot's drift (m/s),
+    the length of its quiet stances' summed drifts over their duration (module docstring)."""
+    summed: dict[tuple[int, int], list] = {}
+    for st in stances:
+        if st["passing_mps"] < params.quiet_passing_mps:
+            entry = summed.setdefault((st["person"], st["foot"]), [np.zeros(2), 0])
+            entry[0] = entry[0] + np.asarray(st["drift_m"])
+            entry[1] += st["frames"] - 1  # frame steps: the stance lasts (frames - 1) / fps
+    return {key: float(np.linalg.norm(vector)) * fps / steps for key, (vector, steps) in summed.items()
+            if steps / fps >= params.min_quiet_s}

@@ -77,6 +77,9 @@ Judged by physics (:mod:`.ground`), the measures the flags use:
   same relative to the speed the body passes over the foot plus 0.2 m/s (:mod:`.ground`), per
   foot weighted by stance length, for the foot that slips most (a foot rolling from heel to
   toe does not slip; the published skate measures count it).
+* ``stance_drift_mps`` - the drift of the quiet foot that drifts most (:mod:`.ground`): how far
+  a foot the body stands on moves over its quiet stances, per second of them (a body that
+  creeps over the floor on planted feet; ``None`` where no foot stands quietly for 0.5 s).
 * ``bone_length_std_max_mm`` / ``bone_length_std_mean_mm`` - the largest and the mean over
   bones and persons of each bone's standard deviation over the clip (position-based
   generators stretch bones; converted capture keeps them within about a millimetre).
@@ -118,6 +121,7 @@ ARTIFACTS: dict[str, str] = {
     "ground_penetration": "ground_penetrate_mm",
     "float": "float_unsupported_mm",
     "skate": "skate_load_relative",
+    "slide": "stance_drift_mps",
     "bone_drift": "bone_length_std_max_mm",
     "hover": "lowest_point_median_mm",
     "jitter": "jitter_relative",
@@ -443,6 +447,7 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
     flights = ground.flights(lowest, com, fps, params.ground)
     stances = ground.stances(scene, poses, to_zup(joints[:, :, 0])[..., :2], lowest, fps, params.ground)
     slip_mps, slip_relative = _worst_foot(stances.stances)
+    drift = ground.quiet_drift(stances.stances, fps, params.ground)
     bone_std = bone_lengths(joints).std(axis=1)  # (P, 21)
     steps = gait.gait(joints, fps, params.gait)
     steps_per_m = [v for v in steps.steps_per_m if v is not None]
@@ -470,6 +475,7 @@ def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
         "skate_ratio": skate_ratio(joints, fps, params),
         "skate_load_mps": slip_mps,
         "skate_load_relative": slip_relative,
+        "stance_drift_mps": max(drift.values()) if drift else None,
         "stances": len(stances.stances),
         "foot_contact_agreement": agreement,
         "bone_length_std_max_mm": float(bone_std.max() * 1000),
