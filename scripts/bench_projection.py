@@ -1,9 +1,13 @@
-"""Time the two projection strengths side by side on one sampled clip (one run, ratios).
+"""Time the projection strengths side by side on one sampled clip, and the default schedule inside
+sampling against plain sampling (one run, ratios).
 
-    python scripts/bench_projection.py [--frames 120] [--repeats 5]
+    python scripts/bench_projection.py [--frames 120] [--repeats 5] [--sampling] [--threads 1 2]
 
 The clip is the shipped demo checkpoint's plain sample of the demo prompt (seed 0); each
-strength projects it ``--repeats`` times on one thread and the mean is reported.
+strength projects it ``--repeats`` times on one thread and the mean is reported. With
+``--sampling``: 8 prompts (``eval_projection.PROMPTS``) sampled as one batch, plain, with the
+default schedule without its rigid finish and with it, in turn at each thread count (the rows of
+one thread count back to back, so the ratios share the machine's state).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import torch
 
 from intergen_phys.physics.project import STRENGTHS, ProjectionParams, project
 from intergen_phys.physics.track import track
+from intergen_phys.sampling.projection import Projection
 from intergen_phys.sampling.sampler import Sampler
 
 
@@ -30,9 +35,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sampling", action="store_true", help="also time the default schedule in sampling")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     args = parser.parse_args()
     torch.set_num_threads(1)
-    clip = Sampler.from_checkpoint().sample(["two people walk toward each other and shake hands"],
+    sampler = Sampler.from_checkpoint()
+    clip = sampler.sample(["two people walk toward each other and shake hands"],
                                             frames=args.frames, seed=0)[0]
     joints = clip.joints
     times = {s: _mean_seconds(lambda s=s: project(joints, clip.fps, ProjectionParams(strength=s)), args.repeats)
@@ -42,6 +50,29 @@ def main() -> None:
     for strength, seconds in times.items():
         print(f"  project {strength:10s} {seconds * 1000:7.1f} ms  ({times[strength] / times[STRENGTHS[0]]:.2f}x)")
     print(f"  track (physics only)  {physics * 1000:7.1f} ms  ({physics / args.frames * 1000:.2f} ms per frame)")
+    if args.sampling:
+        sampling(sampler, args.frames, args.threads)
+
+
+def sampling(sampler: Sampler, frames: int, thread_counts: list[int]) -> None:
+    """Plain, ``end4`` without its finish and ``end4`` (the default) on one batch of 8 prompts."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from eval_projection import PROMPTS
+
+    rows = {"plain": None, "end4, no finish": Projection("end4", finish="none"), "end4 (default)": Projection("end4")}
+    for threads in thread_counts:
+        torch.set_num_threads(threads)
+        seconds = {}
+        for name, projection in rows.items():
+            began = time.perf_counter()
+            sampler.sample(PROMPTS, frames=frames, seed=0, batch_size=len(PROMPTS), projection=projection)
+            seconds[name] = time.perf_counter() - began
+        print(f"sampling {len(PROMPTS)} prompts x {frames} frames, 50 DDIM steps, {threads} thread(s):")
+        for name, value in seconds.items():
+            print(f"  {name:16s} {value:7.1f} s  ({value / seconds['plain']:.2f}x plain)")
 
 
 if __name__ == "__main__":

@@ -4,8 +4,9 @@
 
 Part 1: 8 interaction prompts x ``--seeds`` seeds, 120 frames, each sample brought to hug or
 handshake distance by the approach control (pelvises 0.30-0.50 m apart, facing each other, over
-frames 60-120, i.e. 2 s), sampled plain, with the default projection (``end4``, kinematic) and
-with the simulation strength, on the same noise; every sample audited. The table gives the
+frames 60-120, i.e. 2 s), sampled plain, with the default projection (``end4``: kinematic steps,
+the last finished by the rigid solve), without its finish, and with the simulation strength
+(without the finish), on the same noise; every sample audited. The table gives the
 person-person penetration frame ratio, mean and max depth, the separation depth, the contact
 frame ratio, Phys-Err, how closely the approach distance was met, and wall time relative to
 plain (one run, side by side).
@@ -41,8 +42,10 @@ PROMPTS = [
     "two people walk, shake hands",
     "two people meet and stand close together",
 ]
-RUNS = (("plain", None), ("end4", Projection("end4")),
-        ("end4 simulation", Projection("end4", ProjectionParams(strength="simulation"))))
+# plain, the default (kinematic steps, rigid finish), the same without the finish (the default
+# before it) and the simulation strength without the finish.
+RUNS = (("plain", None), ("end4", Projection("end4")), ("end4 no finish", Projection("end4", finish="none")),
+        ("end4 simulation no finish", Projection("end4", ProjectionParams(strength="simulation"), finish="none")))
 COLUMNS = ("penetration_frame_ratio", "penetration_mean_m", "penetration_max_m", "separation_depth_max_m",
            "collision_rate", "contact_frame_ratio", "phys_err_mm", "float_mm", "skate_mm")
 FRAMES, START, END = 120, 60, 120
@@ -53,9 +56,9 @@ def distance_of(seed: int, seeds: int) -> float:
     return round(0.30 + 0.20 * seed / max(seeds - 1, 1), 3)
 
 
-def approach_rows(sampler: Sampler, seeds: int) -> tuple[dict, list]:
+def approach_rows(sampler: Sampler, seeds: int, runs: tuple = RUNS) -> tuple[dict, list]:
     rows, per_sample = {}, []
-    for name, projection in RUNS:
+    for name, projection in runs:
         began = time.perf_counter()
         clips = []
         for seed in range(seeds):
@@ -78,14 +81,14 @@ def approach_rows(sampler: Sampler, seeds: int) -> tuple[dict, list]:
     return rows, per_sample
 
 
-def reaction_rows(sampler: Sampler, cmu: Path, seeds: int) -> list[dict]:
+def reaction_rows(sampler: Sampler, cmu: Path, seeds: int, runs: tuple = RUNS) -> list[dict]:
     from intergen_phys.formats.convert import bvh_to_clip
 
     handshake = bvh_to_clip([cmu / "pairs" / "18_01.bvh", cmu / "pairs" / "19_01.bvh"])
     rows = []
     for person, name in ((0, "18_01"), (1, "19_01")):
         controls = Controls(held=HeldPerson.from_clip(handshake, person))
-        for run, projection in RUNS[:2]:
+        for run, projection in runs[:2]:  # plain and the default
             clips = sampler.sample(["two people walk, shake hands"] * seeds, frames=handshake.num_frames,
                                    seed=7, projection=projection, controls=controls)
             audits = [audit_clip(c).metrics for c in clips]
@@ -121,10 +124,14 @@ def main() -> None:
     parser.add_argument("--out", default="out/eval_interaction")
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--cmu", default=str(ROOT.parent / "shared" / "data" / "cmu"))
+    parser.add_argument("--runs", nargs="+", metavar="NAME",
+                        help=f"only these rows of {[name for name, _ in RUNS[2:]]} (plain and the default end4 "
+                             "always run)")
     args = parser.parse_args()
+    runs = tuple(run for run in RUNS if run[0] in ("plain", "end4") or not args.runs or run[0] in args.runs)
     sampler = Sampler.from_checkpoint(args.checkpoint)
-    rows, per_sample = approach_rows(sampler, args.seeds)
-    reaction = reaction_rows(sampler, Path(args.cmu), args.seeds) if Path(args.cmu).is_dir() else []
+    rows, per_sample = approach_rows(sampler, args.seeds, runs)
+    reaction = reaction_rows(sampler, Path(args.cmu), args.seeds, runs) if Path(args.cmu).is_dir() else []
     table = markdown(rows, reaction)
     out = Path(args.out)
     atomic_write_text(out / "table.md", table)

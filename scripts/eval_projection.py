@@ -35,10 +35,19 @@ PROMPTS = [
     "two people walk toward each other and stop face to face",
 ]
 SEEDS = 4
-# (schedule, strength): plain, the default, two other schedules, the default schedule with the
-# simulation-based strength, and the rigid constrained solve at the default schedule and at the last step.
-RUNS = [("none", "kinematic"), ("end4", "kinematic"), ("end8", "kinematic"), ("every10", "kinematic"),
-        ("end4", "simulation"), ("end4", "rigid"), ("end1", "rigid")]
+# (schedule, strength, finish): plain, the default (kinematic steps, the last one finished by the
+# rigid solve), the same without the finish (the default before it), two other schedules, the
+# default schedule with the simulation-based strength, and the rigid constrained solve at every
+# step of the default schedule and at the last step only.
+RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", "kinematic", "none"),
+        ("end8", "kinematic", "none"), ("every10", "kinematic", "none"), ("end4", "simulation", "none"),
+        ("end4", "rigid", "rigid"), ("end1", "rigid", "rigid")]
+
+
+def run_name(schedule: str, strength: str, finish: str) -> str:
+    """A row's name: the schedule, the strength where not kinematic, "no finish" where left out."""
+    name = schedule if strength == STRENGTHS[0] else f"{schedule} {strength}"
+    return name if schedule == "none" or strength == "rigid" or finish != "none" else f"{name} no finish"
 METRICS = ["penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "skate_ratio", "float_mm",
            "ground_penetrate_mm", "skate_mm", "float_unsupported_mm", "skate_load_relative", "bone_length_std_max_mm"]
 #: Flags whose rates stand beside real capture's (the calibrated audit): all of them.
@@ -53,14 +62,14 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--cmu", default=str(Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"))
     parser.add_argument("--runs", nargs="+", metavar="NAME",
-                        help="only these rows (e.g. 'end4 rigid' 'end1 rigid'); plain sampling always runs, for "
+                        help="only these rows (e.g. 'end4' 'end4 no finish'); plain sampling always runs, for "
                              "the wall-time ratio")
     args = parser.parse_args()
     out = Path(args.out)
     sampler = Sampler.from_checkpoint()
     rows = {}
-    for schedule, strength in RUNS:
-        name = schedule if schedule == "none" or strength == STRENGTHS[0] else f"{schedule} {strength}"
+    for schedule, strength, finish in RUNS:
+        name = run_name(schedule, strength, finish)
         if args.runs and name != "none" and name not in args.runs:
             continue
         params = ProjectionParams(strength=strength)
@@ -68,7 +77,8 @@ def main() -> None:
         clips = []
         for seed in range(SEEDS):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
             clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, batch_size=8,
-                                    projection=None if schedule == "none" else Projection(schedule, params))
+                                    projection=None if schedule == "none" else Projection(schedule, params,
+                                                                                          finish=finish))
         seconds = time.perf_counter() - began
         audits = [audit_clip(c).metrics for c in clips]
         row = {k: float(np.mean([a[k] for a in audits])) for k in METRICS}

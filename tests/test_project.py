@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from intergen_phys.errors import IntergenPhysError
+from intergen_phys.errors import IntergenPhysError, ParameterError
 from intergen_phys.motion.skeleton import bone_lengths, rest_pose
 from intergen_phys.physics.metrics import measure
 from intergen_phys.physics.project import ProjectionParams, project
@@ -413,3 +413,60 @@ def test_projection_diagnostics_are_the_audits_metrics():
     assert d["skate_after_mm"] == pytest.approx(after["skate_mm"], rel=1e-6, abs=1e-9)
     assert d["ground_before_mm"] == pytest.approx(before["ground_penetrate_mm"], rel=1e-6, abs=1e-9)
     assert d["ground_after_mm"] == pytest.approx(after["ground_penetrate_mm"], rel=1e-6, abs=1e-9)
+
+
+def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
+    """The finish: at the last scheduled step (k = 0) the hook runs the rigid solve on the step's
+    result, with the same contacts and held persons; earlier steps, ``finish="none"`` and a rigid
+    strength run the step's strength alone."""
+    import intergen_phys.sampling.physics_hook as hook_module
+    from intergen_phys.motion.normalizer import Normalizer
+    from intergen_phys.physics.project import ProjectionParams, ProjectionResult
+    from intergen_phys.sampling.projection import Projection
+
+    calls = []
+
+    def fake_project(joints, fps, params, contacts=None, movable=None):
+        calls.append((params.strength, joints[0, 0, 0, 0], movable))
+        return ProjectionResult(joints + 1.0, {"method": params.strength})
+
+    monkeypatch.setattr(hook_module, "project", fake_project)
+    identity = Normalizer(np.zeros(262), np.ones(262))
+    features, joints = np.zeros((2, 4, 262)), np.zeros((2, 4, 22, 3))
+
+    def run(projection, k):
+        calls.clear()
+        hook = hook_module.ProjectionHook(identity, projection, steps=10, held=(1,))
+        return hook.change(0, features, joints, k=k, t=0), hook.diagnostics[0]
+
+    out, diagnostics = run(Projection("end2"), k=0)
+    assert calls == [("kinematic", 0.0, (True, False)), ("rigid", 1.0, (True, False))]  # rigid on the step's result
+    np.testing.assert_array_equal(out, joints + 2.0)
+    assert [d.get("finish", False) for d in diagnostics] == [False, True]
+    assert run(Projection("end2"), k=1)[0][0, 0, 0, 0] == 1.0 and calls == [("kinematic", 0.0, (True, False))]
+    run(Projection("end2", finish="none"), k=0)
+    assert [c[0] for c in calls] == ["kinematic"]
+    run(Projection("end2", ProjectionParams(strength="rigid")), k=0)
+    assert [c[0] for c in calls] == ["rigid"]  # every step is the rigid solve already
+    with pytest.raises(ParameterError, match="finish"):
+        Projection("end2", finish="simulation")
+
+
+def test_default_projected_samples_keep_one_set_of_bone_lengths():
+    """The shipped model, the default projection (kinematic steps, rigid finish): bone-length std
+    at float32 error in the joints and in the clip's features; without the finish the kinematic
+    strength keeps each frame's own lengths."""
+    from intergen_phys.motion.layout import POS
+    from intergen_phys.sampling.projection import Projection
+    from intergen_phys.sampling.sampler import Sampler
+
+    sampler = Sampler.from_checkpoint()
+    prompt = ["two people walk toward each other and stop face to face"]
+    finished = sampler.sample(prompt, frames=40, seed=7, steps=6, projection=Projection("end2"))[0]
+    assert bone_lengths(finished.joints.astype(np.float64)).std(axis=1).max() < 2e-5  # m
+    from_features = finished.features[..., POS].reshape(2, 40, 22, 3).astype(np.float64)
+    assert bone_lengths(from_features).std(axis=1).max() < 2e-5
+    assert finished.meta["projection"]["finish"] == "rigid"
+    assert [s.get("finish", False) for s in finished.meta["projection"]["steps"]] == [False, False, True]
+    unfinished = sampler.sample(prompt, frames=40, seed=7, steps=6, projection=Projection("end2", finish="none"))[0]
+    assert bone_lengths(unfinished.joints.astype(np.float64)).std(axis=1).max() > 1e-3

@@ -94,6 +94,19 @@ def test_a_held_partner_stays_exactly_and_the_other_gives_way():
     assert measure(result.joints, FPS).metrics["penetration_frame_ratio"] == 0  # none deeper than 1 cm
 
 
+def test_a_frame_without_a_collision_solution_is_solved_without_the_collision_limits():
+    """A person 5 cm beside a held one, nearly the same place: no joint speed pushes it out in a
+    frame, so the collision QP has no solution; those frames drop the collision limits (reported)
+    instead of failing, the bones stay rigid and the held person exactly where it was."""
+    pair = np.stack([_standing(20), _standing(20, offset=(0.05, 0.0, 0.0))])
+    pair[0] = stretch(pair[:1], 0.02, np.random.default_rng(0))[0]
+    result = project(pair, FPS, RIGID, movable=(True, False))
+    assert result.diagnostics["rigid_relaxed_frames"] == 20
+    assert bone_lengths(result.joints).std(axis=1).max() < 1e-9
+    assert np.array_equal(result.joints[1], pair[1])
+    assert "rigid_relaxed_frames" not in project(_pair_at(0.02), FPS, RIGID).diagnostics  # apart: none relaxed
+
+
 def test_feet_do_not_pop_on_a_walk():
     one = walk(90)[None].astype(np.float64)
     result = project(one, FPS, RIGID).joints

@@ -67,7 +67,8 @@ def test_projected_sampling_is_deterministic(tiny_checkpoint, strength):
     assert np.array_equal(a.joints, b.joints)
     assert a.meta["projection"]["strength"] == strength
     steps = a.meta["projection"]["steps"]
-    assert [s["step_index"] for s in steps] == [1, 0]
+    assert [s["step_index"] for s in steps] == [1, 0, 0]  # the last step, then its rigid finish
+    assert [s.get("finish", False) for s in steps] == [False, False, True] and steps[2]["method"] == "rigid"
     assert {"penetration_before_m", "penetration_after_m", "mean_displacement_m"} <= set(steps[0])
 
 

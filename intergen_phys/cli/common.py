@@ -64,8 +64,10 @@ def positive(name: str, value: float | None, strict: bool = True, minimum: float
 
 
 def add_projection_options(p: argparse.ArgumentParser, default_schedule: str) -> None:
-    """``--project`` and ``--strength`` (the default schedule ``endK`` shortens to the steps there are)."""
+    """``--project``, ``--strength`` and ``--finish`` (the default schedule ``endK`` shortens to the
+    steps there are)."""
     from intergen_phys.physics.project import STRENGTHS
+    from intergen_phys.sampling.projection import DEFAULT_FINISH, FINISHES
 
     p.add_argument("--project", default=None,
                    help="physics projection schedule: none (the model's plain output), endK (e.g. end4), everyN, "
@@ -74,6 +76,9 @@ def add_projection_options(p: argparse.ArgumentParser, default_schedule: str) ->
                    help="projection strength: kinematic (default, fast), simulation (PD-tracking humanoids "
                         "in MuJoCo physics, slower) or rigid (one constrained solve per frame on the rigid "
                         "humanoids: bones keep their lengths, planted feet stay); needs a projection schedule")
+    p.add_argument("--finish", choices=FINISHES, default=None,
+                   help=f"what the last projected step ends with: rigid (the rigid solve after the step's "
+                        f"strength: one set of bone lengths per person) or none (default {DEFAULT_FINISH})")
     p.set_defaults(default_schedule=default_schedule)
 
 
@@ -89,17 +94,19 @@ def schedule_of(args: argparse.Namespace) -> str:
 
 
 def projection_from_args(args: argparse.Namespace, schedule: str | None = None):
-    """The projection ``--project``/``--strength`` ask for (``None`` for ``none``)."""
+    """The projection ``--project``/``--strength``/``--finish`` ask for (``None`` for ``none``)."""
     from intergen_phys.physics.project import ProjectionParams
-    from intergen_phys.sampling.projection import Projection, parse_schedule
+    from intergen_phys.sampling.projection import DEFAULT_FINISH, Projection, parse_schedule
 
     schedule = schedule_of(args) if schedule is None else schedule
     parse_schedule(schedule, getattr(args, "steps", 50))  # a bad schedule fails before anything loads
     if schedule.strip().lower() == "none":
-        if args.strength:
-            raise IntergenPhysError("--strength needs a projection: give --project (e.g. end4), not none")
+        for flag in ("strength", "finish"):
+            if getattr(args, flag, None):
+                raise IntergenPhysError(f"--{flag} needs a projection: give --project (e.g. end4), not none")
         return None
-    return Projection(schedule, ProjectionParams(strength=args.strength or "kinematic"))
+    return Projection(schedule, ProjectionParams(strength=args.strength or "kinematic"),
+                      finish=getattr(args, "finish", None) or DEFAULT_FINISH)
 
 
 def normalizer_from_args(args: argparse.Namespace):

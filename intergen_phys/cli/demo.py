@@ -75,7 +75,8 @@ def demo(args: argparse.Namespace) -> int:
         paths["reaction"] = reaction.save(out / "reaction.npz")
     report = run_audit(list(paths.values()), plot_dir=out / "plots", progress=False, view_dir=out / VIEW_FOLDER)
     files = write_report(report, out, [out / VIEW_FOLDER], title="intergen-phys demo")  # the page last
-    strength = projection.params.strength if projection is not None else "none"
+    strength = "none" if projection is None else projection.params.strength + (
+        ", rigid finish" if projection.finishes_rigid else "")
     print(f"prompt: {args.prompt!r}  seed {args.seed}, {args.frames} frames; plain = the model's own output, "
           f"projected = the same noise with the physics projection {schedule_of(args)} ({strength})")
     print(f"sampling: {plain.meta['seconds']:.1f} s plain, {projected.meta['seconds']:.1f} s projected")

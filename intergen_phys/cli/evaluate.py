@@ -20,6 +20,7 @@ from intergen_phys.model.schedule import DDIM_STEPS, FAST_STEPS, SOLVERS
 
 def register(sub) -> None:
     from intergen_phys.physics.project import STRENGTHS
+    from intergen_phys.sampling.projection import DEFAULT_FINISH, FINISHES
 
     p = sub.add_parser("eval", help="the InterHuman evaluation (R-precision, FID, MM-Dist, Diversity, MModality "
                                     "with the InterCLIP evaluator) beside the physics audit, plain and projected")
@@ -44,6 +45,8 @@ def register(sub) -> None:
                    help="comma-separated projection schedules, one row each beside plain (default end4; none: "
                         "plain only)")
     p.add_argument("--strength", choices=STRENGTHS, default=STRENGTHS[0])
+    p.add_argument("--finish", choices=FINISHES, default=DEFAULT_FINISH,
+                   help=f"what the last projected step ends with (rigid or none; default {DEFAULT_FINISH})")
     p.add_argument("--sample-batch", type=int, default=8, help="prompts per network call (default 8)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-physics", action="store_true", help="text metrics only")
@@ -99,7 +102,8 @@ def evaluate(args: argparse.Namespace) -> int:
                           mm_samples=args.mm_samples, mm_repeats=args.mm_repeats, mm_times=args.mm_times,
                           diversity_times=args.diversity_times, steps=args.steps, solver=args.solver,
                           guidance=args.guidance, projections=_schedules(args.project, args.steps),
-                          strength=args.strength, sample_batch=args.sample_batch, seed=args.seed,
+                          strength=args.strength, finish=args.finish, sample_batch=args.sample_batch,
+                          seed=args.seed,
                           physics=not args.no_physics)
     options.check()
     normalizer = normalizer_from_args(args)

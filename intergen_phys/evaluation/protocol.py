@@ -70,6 +70,7 @@ class EvalOptions:
     guidance: float = 3.5
     projections: tuple[str, ...] = ("end4",)
     strength: str = "kinematic"
+    finish: str = "rigid"  # the last projected step's rigid solve (sampling.projection.FINISHES)
     sample_batch: int = 8
     seed: int = 0
     physics: bool = True
@@ -231,7 +232,8 @@ def replication(sampler, evaluator: InterCLIP, dataset: InterHumanDataset, optio
     rows: dict[str, tuple[Motions, object]] = {"ground truth": (truth, None)}
     noise_seed = int(_rng(seed, r, "generation").integers(2**31))
     for name in ("plain", *options.projections):
-        projection = None if name == "plain" else Projection(name, ProjectionParams(strength=options.strength))
+        projection = None if name == "plain" else Projection(name, ProjectionParams(strength=options.strength),
+                                                             finish=options.finish)
         label = name if name == "plain" else f"projected {name}"
         rows[label] = (generate(sampler, truth, options, projection, noise_seed, progress, f"{label} r{r}"),
                        projection)

@@ -408,14 +408,15 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
     began = time.perf_counter()
     scene = scene_for(joints) if rest_lengths is None else build_scene(rest_lengths, persons=joints.shape[0])
     before = _diagnose(joints, scene)
-    method, unstable = params.strength, False
+    method, unstable, relaxed_frames = params.strength, False, 0
     if params.strength == "rigid":
         # Planted: low and slow (a sliding foot that keeps pace with a swing is swinging: pinning
         # it would hold the body back; the constraint solve keeps the planted ones from sliding).
         contact = toe_contacts(joints, fps, params)
         if contacts is not None:
             contact |= np.asarray(contacts, dtype=bool)
-        out = rigid_solve(scene, joints, fps, contact, movable, params.rigid).joints
+        solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid)
+        out, relaxed_frames = solved.joints, int(solved.relaxed.sum())
     elif params.strength == "simulation":
         out = _kinematic(joints, fps, params, scene, contacts, movable, separate=False, iterations=1)
         tracked = track(out, fps, params.tracking, movable=movable)
@@ -433,6 +434,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
     diagnostics = {
         "method": method,
         **({"simulation_unstable": True} if unstable else {}),
+        **({"rigid_relaxed_frames": relaxed_frames} if relaxed_frames else {}),
         "penetration_before_m": before["penetration_m"], "penetration_after_m": after["penetration_m"],
         "ground_before_mm": before["ground_mm"], "ground_after_mm": after["ground_mm"],
         "skate_before_mm": before["skate_mm"], "skate_after_mm": after["skate_mm"],

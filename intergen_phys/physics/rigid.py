@@ -182,6 +182,7 @@ class RigidResult:
     joints: np.ndarray  # (P, T, 22, 3), Y-up, m
     planted: np.ndarray  # (P, T, 2) the toe pins used
     qpos: np.ndarray  # (T, nq)
+    relaxed: np.ndarray  # (T,) frames solved without the collision limits (theirs had no solution)
 
 
 def fill_gaps(contact: np.ndarray, longest: int) -> np.ndarray:
@@ -329,7 +330,9 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
           params: RigidParams = RigidParams()) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
     ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring).
-    Raises mink's ``NoSolutionFound`` if the QP has none (it has: the constraints bound moves)."""
+    A frame whose QP has no solution (a body pushed out of another faster than its joint speeds
+    allow, against a held person or the floor) is solved without the collision limits; such frames
+    are ``relaxed`` (the others always have one: standing still meets every remaining limit)."""
     persons, frames = joints.shape[:2]
     model = scene.model
     target_q = retarget(scene, joints)
@@ -367,6 +370,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
             minimum_distance_from_collisions=-params.penetration_tolerance_m,
             collision_detection_distance=params.collision_detection_m))
         limits[-1].push_speed_mps = params.push_speed_mps
+    collision_limits = len(limits)  # the first ones: a frame without a solution drops them
     balls = {model.joint(j).name: np.full(3, params.max_joint_speed_rad_s) for j in range(model.njnt)
              if int(model.jnt_type[j]) == 1}
     limits.append(mink.VelocityLimit(model, balls))
@@ -386,6 +390,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
 
     dt = 1.0 / (fps * params.iterations_per_frame)
     out_q = np.empty_like(target_q)
+    relaxed = np.zeros(frames, dtype=bool)
     for t in range(frames):
         positions.targets[:persons * NUM_JOINTS] = targets[:, t].reshape(-1, 3)
         for p in range(persons):
@@ -409,8 +414,13 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                     _copy_person_qpos(scene, p, target_q[t], q)
             configuration.update(q)
         for k in range(params.max_iterations_per_frame):
-            velocity = mink.solve_ik(configuration, tasks, dt, solver="daqp", damping=params.damping,
-                                     limits=limits, constraints=constraints)
+            try:
+                velocity = mink.solve_ik(configuration, tasks, dt, solver="daqp", damping=params.damping,
+                                         limits=limits, constraints=constraints)
+            except mink.NoSolutionFound:
+                relaxed[t] = True
+                velocity = mink.solve_ik(configuration, tasks, dt, solver="daqp", damping=params.damping,
+                                         limits=limits[collision_limits:], constraints=constraints)
             configuration.integrate_inplace(velocity, dt)
             # At least the planned iterations; more (up to the maximum) while a collision
             # constraint still moves the bodies (the linearised constraints converge in steps).
@@ -418,4 +428,4 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                 break
         out_q[t] = configuration.q
     out = joints_from_bodies(scene, _body_poses(scene, out_q)[0])
-    return RigidResult(out, planted, out_q)
+    return RigidResult(out, planted, out_q, relaxed)

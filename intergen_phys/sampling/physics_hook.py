@@ -10,6 +10,8 @@ MuJoCo and the physics never imports the model: this module joins them.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from intergen_phys.motion.layout import CONTACT
@@ -27,8 +29,10 @@ class ProjectionHook(JointSpaceEdit):
     ``fixed`` ``(T,)`` marks frames the projection must leave where they are (keyframes, the
     frames a long sequence's window takes over from the previous one): the projection's
     displacement is 0 there and grows back linearly over ``FIXED_RAMP_FRAMES`` frames, so the
-    frames next to them join without a jump. ``diagnostics[b]`` collects, per sample of the
-    batch, one entry per projected step (of the projection before that taper).
+    frames next to them join without a jump. With the projection's rigid finish the last
+    scheduled step runs the rigid solve after the step's strength (on its result, with the same
+    contacts). ``diagnostics[b]`` collects, per sample of the batch, one entry per projection
+    run (the finish is an entry of its own, ``"finish": true``; before the taper).
     """
 
     #: Frames over which the projection's displacement returns to full strength beside a fixed frame.
@@ -39,6 +43,8 @@ class ProjectionHook(JointSpaceEdit):
         super().__init__(normalizer)
         self.fps, self.params, self.held = fps, projection.params, tuple(held)
         self.schedule = projection.step_indices(steps)
+        self.finish_at = min(self.schedule) if projection.finishes_rigid and self.schedule else None
+        self.finish_params = replace(projection.params, strength="rigid")
         self.diagnostics: dict[int, list[dict]] = {}
         self.strength = None if fixed is None or not np.any(fixed) else fixed_taper(fixed, self.FIXED_RAMP_FRAMES)
 
@@ -49,7 +55,11 @@ class ProjectionHook(JointSpaceEdit):
         toe_labels = features[..., CONTACT][..., [1, 3]] > 0.5  # L_foot, R_foot channels
         movable = tuple(p not in self.held for p in range(joints.shape[0]))
         result = project(joints, self.fps, self.params, contacts=toe_labels, movable=movable)
-        self.diagnostics.setdefault(b, []).append({"step_index": int(k), "timestep": int(t), **result.diagnostics})
+        entries = self.diagnostics.setdefault(b, [])
+        entries.append({"step_index": int(k), "timestep": int(t), **result.diagnostics})
+        if k == self.finish_at:
+            result = project(result.joints, self.fps, self.finish_params, contacts=toe_labels, movable=movable)
+            entries.append({"step_index": int(k), "timestep": int(t), "finish": True, **result.diagnostics})
         if self.strength is None:
             return result.joints
         return joints + self.strength[None, :, None, None] * (result.joints - joints)

@@ -10,6 +10,13 @@ Schedules (``--project`` on the command line), with ``steps`` DDIM steps counted
 * ``endK`` - the last K steps (PhysDiff's best schedule projected its last 4: ``end4``);
 * ``everyN`` - every N-th step (N, 2N, ...; the last step when N divides ``steps``);
 * ``steps:A,B,C`` - the listed steps.
+
+The *finish* (``--finish``): the last scheduled step ends with the rigid solve
+(:mod:`intergen_phys.physics.rigid`) after the step's own strength, so the sample leaves the
+loop with one set of bone lengths per person; the earlier steps keep the strength alone (the
+kinematic strength grounds and unpins what the model predicts; the rigid solve keeps its bones).
+``none`` leaves the finish out (the projection as it was before there was one); with
+``--strength rigid`` every step is the rigid solve already.
 """
 
 from __future__ import annotations
@@ -21,15 +28,29 @@ from intergen_phys.errors import ParameterError
 from intergen_phys.physics.project import ProjectionParams
 
 DEFAULT_SCHEDULE = "end4"
+#: What the last scheduled step ends with: ``rigid`` (the rigid solve) or ``none``.
+FINISHES = ("rigid", "none")
+DEFAULT_FINISH = "rigid"
 
 
 @dataclass(frozen=True)
 class Projection:
     """Physics projection during sampling: a ``schedule`` (``none``, ``endK``, ``everyN``,
-    ``steps:A,B``; see the module docstring) and the projection's parameters."""
+    ``steps:A,B``; see the module docstring), the projection's parameters and the ``finish`` of
+    the last scheduled step (:data:`FINISHES`)."""
 
     schedule: str = DEFAULT_SCHEDULE
     params: ProjectionParams = field(default_factory=ProjectionParams)
+    finish: str = DEFAULT_FINISH
+
+    def __post_init__(self) -> None:
+        if self.finish not in FINISHES:
+            raise ParameterError("finish", f"{self.finish!r}: use {' or '.join(FINISHES)}")
+
+    @property
+    def finishes_rigid(self) -> bool:
+        """Whether the last scheduled step adds the rigid solve (not when every step is rigid)."""
+        return self.finish == "rigid" and self.params.strength != "rigid"
 
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""

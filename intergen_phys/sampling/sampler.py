@@ -241,6 +241,7 @@ class Sampler:
                 meta = self._meta(seed + start + i, steps, guidance, seconds, solver)
                 if hook is not None and hook.schedule:
                     meta["projection"] = {"schedule": projection.schedule, "strength": hook.params.strength,
+                                          "finish": projection.finish if projection.finishes_rigid else "none",
                                           "steps": hook.diagnostics.get(i, [])}
                 if not controls.empty:
                     meta["controls"] = plan.report(joints[i])
@@ -295,6 +296,7 @@ class Sampler:
         meta["long"] = {"window": window, "overlap": overlap, "windows": reports, **seams(joints, starts, overlap)}
         if projection is not None:
             meta["projection"] = {"schedule": projection.schedule, "strength": projection.params.strength,
+                                  "finish": projection.finish if projection.finishes_rigid else "none",
                                   "steps": diagnostics}
         if not controls.empty:
             meta["controls"] = WindowPlan(FloorFrame(), (), None, None, controls).report(joints)
