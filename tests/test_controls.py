@@ -246,3 +246,20 @@ def test_library_errors_name_python_parameters_and_the_cli_its_flags(tmp_path):
     (tmp_path / "t.csv").write_text("frame,person,x,z\n5,3,0,0\n")
     with pytest.raises(ParameterError, match="person must be 1 or 2, got 3"):
         read_targets(tmp_path / "t.csv")
+
+
+def test_controls_that_move_persons_leave_the_rigid_finish_out(tiny):
+    """Targets, an approach or keyframes slide whole persons: the rigid finish's planted feet would
+    hold them back, so their windows keep the steps' strength alone; a held partner keeps it."""
+    sampler = Sampler.from_checkpoint(tiny)
+    approach = sampler.sample(["they meet"], frames=30, steps=3, projection=Projection("end1"),
+                              controls=Controls(approach=Approach(0.5, 10, 30)))[0]
+    assert approach.meta["projection"]["finish"] == "none"
+    assert not any(s.get("finish") for s in approach.meta["projection"]["steps"])
+    assert approach.meta["controls"]["approach"]["distance_error_m"]["max"] < 0.05
+    held = sampler.sample(["they react"], frames=30, steps=3, projection=Projection("end1"),
+                          controls=Controls(held=HeldPerson.from_clip(_partner(), 0)))[0]
+    assert held.meta["projection"]["finish"] == "rigid"
+    assert Controls(targets=(PelvisTarget(10, 0, 0.0, 1.0),)).moves_persons
+    assert Controls(keyframes=Keyframes(_partner().joints[:, :1], (0,))).moves_persons
+    assert not Controls(held=HeldPerson.from_clip(_partner(), 0)).moves_persons and not Controls().moves_persons

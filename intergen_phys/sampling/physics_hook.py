@@ -44,6 +44,7 @@ class ProjectionHook(JointSpaceEdit):
         self.fps, self.params, self.held = fps, projection.params, tuple(held)
         self.schedule = projection.step_indices(steps)
         self.finish_at = min(self.schedule) if projection.finishes_rigid and self.schedule else None
+        self.finish = "rigid" if self.finish_at is not None else "none"  # what meta.projection.finish says
         self.finish_params = replace(projection.params, strength="rigid")
         self.diagnostics: dict[int, list[dict]] = {}
         self.strength = None if fixed is None or not np.any(fixed) else fixed_taper(fixed, self.FIXED_RAMP_FRAMES)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator, Sequence
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -149,6 +150,11 @@ class Sampler:
                 ) -> tuple[np.ndarray, np.ndarray, WindowPlan, ProjectionHook | None, float]:
         """One window for ``prompts``: world joints and features, its plan, its hook, seconds per prompt."""
         plan = plan_window(controls, frames, self.normalizer, len(prompts), overlap)
+        if projection is not None and projection.finishes_rigid and controls.moves_persons:
+            # Targets, an approach or keyframes move whole persons, sliding their feet: the rigid
+            # solve's planted feet would hold them back (measured: an approach missed by 0.35 m on
+            # average), so such a window keeps the steps' strength alone.
+            projection = replace(projection, finish="none")
         hook = None if projection is None else ProjectionHook(self.normalizer, projection, steps, FPS, held=plan.held,
                                                               fixed=plan.fixed_frames(frames))
         began = time.perf_counter()
@@ -241,7 +247,7 @@ class Sampler:
                 meta = self._meta(seed + start + i, steps, guidance, seconds, solver)
                 if hook is not None and hook.schedule:
                     meta["projection"] = {"schedule": projection.schedule, "strength": hook.params.strength,
-                                          "finish": projection.finish if projection.finishes_rigid else "none",
+                                          "finish": hook.finish,
                                           "steps": hook.diagnostics.get(i, [])}
                 if not controls.empty:
                     meta["controls"] = plan.report(joints[i])
@@ -276,7 +282,7 @@ class Sampler:
             starts.append(frames - window)
         joints = np.zeros((2, frames, 22, 3))
         world = np.zeros((2, frames, FEATURE_DIM), dtype=np.float32)
-        reports, diagnostics, seconds = [], [], 0.0
+        reports, diagnostics, finishes, seconds = [], [], [], 0.0
         for w, start in enumerate(tqdm(starts, desc="windows", disable=not progress or len(starts) < 2)):
             held = None if w == 0 else world[:, start:start + min(overlap, starts[w - 1] + window - start)]
             text = prompt_at(timeline, start + window // 2)
@@ -292,11 +298,12 @@ class Sampler:
                                                              else {})})
             if hook is not None:
                 diagnostics += hook.diagnostics.get(0, [])
+                finishes.append(hook.finish)
         meta = self._meta(seed, steps, guidance, seconds, solver)
         meta["long"] = {"window": window, "overlap": overlap, "windows": reports, **seams(joints, starts, overlap)}
         if projection is not None:
             meta["projection"] = {"schedule": projection.schedule, "strength": projection.params.strength,
-                                  "finish": projection.finish if projection.finishes_rigid else "none",
+                                  "finish": "+".join(sorted(set(finishes))) or "none",
                                   "steps": diagnostics}
         if not controls.empty:
             meta["controls"] = WindowPlan(FloorFrame(), (), None, None, controls).report(joints)
