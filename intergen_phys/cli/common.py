@@ -102,11 +102,11 @@ def projection_from_args(args: argparse.Namespace, schedule: str | None = None):
     parse_schedule(schedule, getattr(args, "steps", 50))  # a bad schedule fails before anything loads
     if schedule.strip().lower() == "none":
         for flag in ("strength", "finish"):
-            if getattr(args, flag, None):
+            if getattr(args, flag):
                 raise IntergenPhysError(f"--{flag} needs a projection: give --project (e.g. end4), not none")
         return None
     return Projection(schedule, ProjectionParams(strength=args.strength or "kinematic"),
-                      finish=getattr(args, "finish", None) or DEFAULT_FINISH)
+                      finish=args.finish or DEFAULT_FINISH)
 
 
 def normalizer_from_args(args: argparse.Namespace):

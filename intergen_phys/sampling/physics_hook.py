@@ -44,10 +44,14 @@ class ProjectionHook(JointSpaceEdit):
         self.fps, self.params, self.held = fps, projection.params, tuple(held)
         self.schedule = projection.step_indices(steps)
         self.finish_at = min(self.schedule) if projection.finishes_rigid and self.schedule else None
-        self.finish = "rigid" if self.finish_at is not None else "none"  # what meta.projection.finish says
         self.finish_params = replace(projection.params, strength="rigid")
         self.diagnostics: dict[int, list[dict]] = {}
         self.strength = None if fixed is None or not np.any(fixed) else fixed_taper(fixed, self.FIXED_RAMP_FRAMES)
+
+    @property
+    def finish(self) -> str:
+        """What ``meta.projection.finish`` says: ``rigid`` where the last step adds the rigid solve."""
+        return "rigid" if self.finish_at is not None else "none"
 
     def active(self, k: int) -> bool:
         return k in self.schedule
