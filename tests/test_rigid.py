@@ -107,6 +107,70 @@ def test_a_frame_without_a_collision_solution_is_solved_without_the_collision_li
     assert "rigid_relaxed_frames" not in project(_pair_at(0.02), FPS, RIGID).diagnostics  # apart: none relaxed
 
 
+def _mink_form(movable):
+    """``BoxedQP.velocity``'s solve in mink's own form, from the solve's definition rather than the
+    reduced QP's fields: the held persons' and the leaf joints' dofs frozen by equality rows, the
+    ball joints' speeds by ``mink.VelocityLimit``, the roots' box as two general rows per dof."""
+    import mink
+    from mink.limits.limit import Constraint
+
+    from intergen_phys.motion.skeleton import JOINT_NAMES
+    from intergen_phys.physics.rigid import LEAVES
+    from intergen_phys.physics.scene import PREFIXES
+
+    def solve(qp, configuration, tasks, dt, damping, collisions, roots=None):
+        model = configuration.model
+        names = [model.joint(j).name for j in range(model.njnt)]
+        leaves = {f"{PREFIXES[p]}{JOINT_NAMES[j]}" for p in range(len(movable)) for j in LEAVES}
+        held = tuple(PREFIXES[p] for p, free in enumerate(movable) if not free)
+        frozen = [int(model.jnt_dofadr[j]) + k for j, name in enumerate(names)
+                  if name in leaves or name.startswith(held or ("-",)) for k in range(3 if model.jnt_type[j] else 6)]
+        speeds = mink.VelocityLimit(model, {name: np.full(3, RIGID.rigid.max_joint_speed_rad_s)
+                                            for j, name in enumerate(names) if model.jnt_type[j] == 1})
+        lower, upper = roots.bounds(configuration, dt)
+        select = np.eye(model.nv)[roots.dofs]
+
+        class RootBox(mink.Limit):
+            def compute_qp_inequalities(self, configuration, dt):
+                return Constraint(G=np.vstack([select, -select]), h=np.concatenate([upper, -lower]))
+
+        return mink.solve_ik(configuration, tasks, dt, solver="daqp", damping=damping,
+                             limits=[*collisions, speeds, RootBox()],
+                             constraints=[mink.DofFreezingTask(model, dof_indices=sorted(frozen))])
+    return solve
+
+
+@pytest.mark.parametrize("movable", [(True, True), (False, True)])
+def test_the_boxed_qp_solves_the_same_qp_as_mink(monkeypatch, movable):
+    """The reduced QP (frozen dofs left out, per-dof limits as bounds) gives mink's own solution
+    where every kind of limit binds: persons 3 cm inside each other (collision rows), one of them
+    moving 40 cm in a frame at times (the root's travel box) and swinging its arms (joint speeds),
+    the other held (frozen dofs)."""
+    from intergen_phys.physics import rigid
+
+    pair = _pair_at(-0.03)
+    pair[1, ::4] += np.array([0.4, 0.0, 0.0])
+    pair[1, :, 16:] = pair[1, ::-1, 16:]  # the arm joints run backwards: fast turns
+    bound = {"hit": 0}
+    original = rigid.BoxedQP.velocity
+
+    def counting(self, configuration, tasks, dt, damping, collisions, roots=None):
+        velocity = original(self, configuration, tasks, dt, damping, collisions, roots)
+        upper = self.speed * dt
+        if roots is not None:
+            upper[roots.dofs] = np.abs(roots.bounds(configuration, dt)).max(axis=0)
+        bound["hit"] += int((np.abs(velocity * dt) >= upper - 1e-9).any())
+        return velocity
+
+    monkeypatch.setattr(rigid.BoxedQP, "velocity", counting)
+    boxed = project(pair, FPS, RIGID, movable=movable)
+    assert bound["hit"] > 0  # the bounds bind somewhere
+    monkeypatch.setattr(rigid.BoxedQP, "velocity", _mink_form(movable))
+    reference = project(pair, FPS, RIGID, movable=movable)
+    assert boxed.diagnostics.get("rigid_relaxed_frames") == reference.diagnostics.get("rigid_relaxed_frames")
+    assert np.abs(boxed.joints - reference.joints).max() < 1e-6
+
+
 def test_feet_do_not_pop_on_a_walk():
     one = walk(90)[None].astype(np.float64)
     result = project(one, FPS, RIGID).joints

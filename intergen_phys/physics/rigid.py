@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -143,21 +144,20 @@ class SeparatingCollisionLimit(mink.CollisionAvoidanceLimit):
         return Constraint(G=np.array(rows), h=np.array(bounds))
 
 
-class RootTravelLimit(mink.Limit):
+class RootTravelLimit:
     """Each movable person's root (its free joint) within a box per frame: its position may move
     from where the previous frame left it by at most ``bound`` (m, per world axis; set per frame
     by :meth:`begin_frame`), and it may turn by at most ``max_turn_rad_s`` x ``dt`` per solve.
 
     A frame takes several solves: the box is on the frame's whole travel (what is left of it in
     each solve), never below zero, so not moving at all always satisfies it. The free joint's
-    first three velocity dofs are world-frame translation (MuJoCo), so the box is exact."""
+    first three velocity dofs are world-frame translation (MuJoCo), so the box is exact, and it
+    is one bound per dof (:meth:`bounds`): the QP takes it as simple bounds, not as rows."""
 
     def __init__(self, model: mujoco.MjModel, joints: list[int], max_turn_rad_s: float):
         self.qpos = [int(model.jnt_qposadr[j]) for j in joints]
-        dofs = [int(model.jnt_dofadr[j]) for j in joints]
-        # Rows +-e for each root dof (3 translations, then 3 turns per root): only the bounds change.
-        select = np.eye(model.nv)[[d + axis for d in dofs for axis in range(6)]]
-        self.G = np.vstack([select, -select])
+        # the root dofs: 3 translations, then 3 turns per root
+        self.dofs = np.array([int(model.jnt_dofadr[j]) + axis for j in joints for axis in range(6)], dtype=int)
         self.max_turn = max_turn_rad_s
         self.start = np.zeros((len(joints), 3))
         self.bound = np.full((len(joints), 3), np.inf)
@@ -167,14 +167,54 @@ class RootTravelLimit(mink.Limit):
         self.start = np.array([configuration.q[a:a + 3] for a in self.qpos]).reshape(-1, 3)
         self.bound = np.asarray(bound, dtype=float).reshape(-1, 3)
 
-    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
-        if not self.qpos:
-            return Constraint()
-        travelled = np.array([configuration.q[a:a + 3] for a in self.qpos]) - self.start  # (R, 3)
+    def bounds(self, configuration: mink.Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The lowest and highest step ``(6 R,)`` of :attr:`dofs` in this solve (m and rad)."""
+        travelled = np.array([configuration.q[a:a + 3] for a in self.qpos]).reshape(-1, 3) - self.start
         turn = np.full_like(travelled, self.max_turn * dt)
         upper = np.concatenate([np.maximum(self.bound - travelled, 0.0), turn], axis=1).ravel()
         lower = np.concatenate([np.maximum(self.bound + travelled, 0.0), turn], axis=1).ravel()
-        return Constraint(G=self.G, h=np.concatenate([upper, lower]))
+        return -lower, upper
+
+
+class BoxedQP:
+    """One solve's QP as mink builds it from the tasks and the collision limits, reduced to the
+    dofs that may move, with the per-dof limits as simple bounds (``daqp``).
+
+    mink's own form holds frozen dofs by equality rows and per-dof limits as two general rows each
+    (``VelocityLimit``): with 174 dofs, about 350 rows the dual active-set solver works through
+    in every solve. Here the frozen dofs (a held person, the leaf joints) are left out of the
+    problem (their step is 0, exactly what the equality rows enforce) and the joint-speed and
+    root-travel limits are bounds: the same QP, solved to the same answer (tested against mink's
+    form) in a fraction of the time."""
+
+    def __init__(self, nv: int, frozen: list[int], speed_dofs: list[int], max_step: float):
+        self.nv = nv
+        self.free = np.setdiff1d(np.arange(nv), np.asarray(frozen, dtype=int))
+        self.speed = np.full(nv, np.inf)
+        self.speed[list(speed_dofs)] = max_step  # rad/s; x dt per solve
+
+    def velocity(self, configuration: mink.Configuration, tasks: list, dt: float, damping: float,
+                 collisions: list, roots: RootTravelLimit | None = None) -> np.ndarray:
+        """The tangent velocity ``(nv,)`` of this solve; raises ``mink.NoSolutionFound`` where the
+        collision rows and the bounds leave no step."""
+        problem = mink.build_ik(configuration, tasks, dt, damping=damping, limits=collisions)
+        free = self.free
+        upper = self.speed * dt
+        lower = -upper
+        if roots is not None and len(roots.dofs):
+            lower[roots.dofs], upper[roots.dofs] = roots.bounds(configuration, dt)
+        hessian = problem.P[np.ix_(free, free)]
+        rows = problem.G[:, free] if problem.G is not None else np.zeros((0, len(free)))
+        row_upper = problem.h if problem.h is not None else np.zeros(0)
+        bupper = np.minimum(np.concatenate([upper[free], row_upper]), 1e30)
+        blower = np.maximum(np.concatenate([lower[free], np.full(len(row_upper), -np.inf)]), -1e30)
+        step, _, exitflag, _ = daqp.solve(hessian, problem.q[free], np.ascontiguousarray(rows), bupper, blower,
+                                          np.zeros(len(bupper), dtype=np.intc))
+        if exitflag <= 0:
+            raise mink.NoSolutionFound("daqp")
+        velocity = np.zeros(self.nv)
+        velocity[free] = step / dt
+        return velocity
 
 
 @dataclass
@@ -370,18 +410,15 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
             minimum_distance_from_collisions=-params.penetration_tolerance_m,
             collision_detection_distance=params.collision_detection_m))
         limits[-1].push_speed_mps = params.push_speed_mps
-    collision_limits = len(limits)  # the first ones: a frame without a solution drops them
-    balls = {model.joint(j).name: np.full(3, params.max_joint_speed_rad_s) for j in range(model.njnt)
-             if int(model.jnt_type[j]) == 1}
-    limits.append(mink.VelocityLimit(model, balls))
+    balls = [d for j in range(model.njnt) if int(model.jnt_type[j]) == 1
+             for d in _joint_dofs(scene, model.joint(j).name)]
     movers = [p for p in range(persons) if movable[p]]
     roots = [j for p in movers for j in _person_joints(scene, p) if int(model.jnt_type[j]) == 0]
     root_limit = RootTravelLimit(model, roots, params.max_joint_speed_rad_s)
-    limits.append(root_limit)
     # The clip's own pelvis travel per frame (m, per axis): what the root may travel, plus the catch-up.
     pelvis_travel = np.abs(np.diff(targets[movers, :, 0], axis=1, prepend=targets[movers, :1, 0]))
     frozen = [d for p in range(persons) if not movable[p] for d in _person_dofs(scene, p)]
-    constraints = [mink.DofFreezingTask(model, dof_indices=sorted(set(frozen) | set(leaves)))]
+    qp = BoxedQP(model.nv, sorted(set(frozen) | set(leaves)), balls, params.max_joint_speed_rad_s)
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
     toe_offsets = model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
@@ -415,12 +452,10 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
             configuration.update(q)
         for k in range(params.max_iterations_per_frame):
             try:
-                velocity = mink.solve_ik(configuration, tasks, dt, solver="daqp", damping=params.damping,
-                                         limits=limits, constraints=constraints)
+                velocity = qp.velocity(configuration, tasks, dt, params.damping, limits, root_limit)
             except mink.NoSolutionFound:
                 relaxed[t] = True
-                velocity = mink.solve_ik(configuration, tasks, dt, solver="daqp", damping=params.damping,
-                                         limits=limits[collision_limits:], constraints=constraints)
+                velocity = qp.velocity(configuration, tasks, dt, params.damping, [], root_limit)
             configuration.integrate_inplace(velocity, dt)
             # At least the planned iterations; more (up to the maximum) while a collision
             # constraint still moves the bodies (the linearised constraints converge in steps).
