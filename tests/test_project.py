@@ -367,6 +367,7 @@ def test_the_hook_projects_with_the_models_toe_labels_and_keeps_held_persons(mon
     """ProjectionHook.change hands project() the toe channels (1 and 3) cut at 0.5, the held
     person as not movable, and records each projected step's diagnostics."""
     import intergen_phys.sampling.physics_hook as hook_module
+    import intergen_phys.sampling.projection as projection_module
     from intergen_phys.motion.layout import CONTACT
     from intergen_phys.motion.normalizer import Normalizer
     from intergen_phys.physics.project import ProjectionResult
@@ -378,7 +379,7 @@ def test_the_hook_projects_with_the_models_toe_labels_and_keeps_held_persons(mon
         seen.update(fps=fps, params=params, contacts=contacts, movable=movable)
         return ProjectionResult(joints + 1.0, {"mean_displacement_m": 0.25})
 
-    monkeypatch.setattr(hook_module, "project", fake_project)
+    monkeypatch.setattr(projection_module, "project", fake_project)
     projection = Projection("end2")
     identity = Normalizer(np.zeros(262), np.ones(262))
     hook = hook_module.ProjectionHook(identity, projection, steps=10, fps=20.0, held=(1,))
@@ -420,6 +421,7 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     result, with the same contacts and held persons; earlier steps, ``finish="none"`` and a rigid
     strength run the step's strength alone."""
     import intergen_phys.sampling.physics_hook as hook_module
+    import intergen_phys.sampling.projection as projection_module
     from intergen_phys.motion.normalizer import Normalizer
     from intergen_phys.physics.project import ProjectionParams, ProjectionResult
     from intergen_phys.sampling.projection import Projection
@@ -430,7 +432,7 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
         calls.append((params.strength, joints[0, 0, 0, 0], movable))
         return ProjectionResult(joints + 1.0, {"method": params.strength})
 
-    monkeypatch.setattr(hook_module, "project", fake_project)
+    monkeypatch.setattr(projection_module, "project", fake_project)
     identity = Normalizer(np.zeros(262), np.ones(262))
     features, joints = np.zeros((2, 4, 262)), np.zeros((2, 4, 22, 3))
 
@@ -470,3 +472,64 @@ def test_default_projected_samples_keep_one_set_of_bone_lengths():
     assert [s.get("finish", False) for s in finished.meta["projection"]["steps"]] == [False, False, True]
     unfinished = sampler.sample(prompt, frames=40, seed=7, steps=6, projection=Projection("end2", finish="none"))[0]
     assert bone_lengths(unfinished.joints.astype(np.float64)).std(axis=1).max() > 1e-3
+
+
+def test_a_batch_projected_in_worker_processes_is_the_batch_projected_here(tiny_checkpoint):
+    """Two worker processes project a batch's samples side by side: the same clips and the same
+    diagnostics (but the seconds) as projecting them in this process, the finish included; the
+    workers are reused by the next batch and ended by ``close``."""
+    from intergen_phys.sampling.projection import Projection
+    from intergen_phys.sampling.sampler import Sampler
+
+    sampler = Sampler.from_checkpoint(tiny_checkpoint)
+    prompts = ["two people shake hands", "two people walk side by side", "one person pushes the other"]
+
+    def run(workers):
+        sampler.projection_workers = workers
+        return sampler.sample(prompts, frames=24, seed=3, steps=4, projection=Projection("end2"))
+
+    def steps(clip):
+        return [{k: v for k, v in step.items() if k != "seconds"} for step in clip.meta["projection"]["steps"]]
+
+    here, there = run(1), run(2)
+    assert sampler._workers is not None and sampler._workers.workers == 2
+    for a, b in zip(here, there):
+        np.testing.assert_array_equal(a.joints, b.joints)
+        np.testing.assert_array_equal(a.features, b.features)
+        assert steps(a) == steps(b) and [s.get("finish", False) for s in steps(b)] == [False, False, True]
+    pool = sampler._workers
+    again = run(2)
+    assert sampler._workers is pool  # the same workers
+    np.testing.assert_array_equal(again[0].joints, there[0].joints)
+    sampler.close()
+    assert sampler._workers is None
+    sampler.projection_workers = 0
+    with pytest.raises(ParameterError, match="projection_workers"):
+        sampler.sample(prompts, frames=24, steps=4, projection=Projection("end2"))
+
+
+def test_an_interrupted_batch_projection_ends_its_workers():
+    """Ctrl-C (or a failed job) while the workers project: the step's results are dropped, the
+    pool's workers are ended (not left running to the end of their jobs), and the interrupt goes on."""
+    from concurrent.futures import Future
+
+    from intergen_phys.motion.normalizer import Normalizer
+    from intergen_phys.sampling.physics_hook import ProjectionHook
+    from intergen_phys.sampling.projection import Projection
+
+    class InterruptedPool:
+        workers, stopped = 2, 0
+
+        def submit(self, fn, *args):
+            future = Future()
+            future.set_exception(KeyboardInterrupt())
+            return future
+
+        def stop(self):
+            self.stopped += 1
+
+    pool = InterruptedPool()
+    hook = ProjectionHook(Normalizer(np.zeros(262), np.ones(262)), Projection("end2"), steps=10, pool=pool)
+    with pytest.raises(KeyboardInterrupt):
+        hook.changes(np.zeros((2, 2, 4, 262)), k=0, t=0)
+    assert pool.stopped == 1 and hook.diagnostics == {}

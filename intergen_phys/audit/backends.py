@@ -5,8 +5,8 @@ one report however many machines produce them. A job whose worker dies (a segfau
 library, the out-of-memory killer) is reported as a bad item naming the crash, and the other
 jobs finish:
 
-* **local processes** (``workers > 1``): ``concurrent.futures`` with spawned workers (a fork
-  would inherit thread pools mid-state). A dead worker breaks the whole pool, so the jobs it
+* **local processes** (``workers > 1``): ``concurrent.futures`` with spawned workers
+  (:mod:`intergen_phys.workers`). A dead worker breaks the whole pool, so the jobs it
   took down are retried in a fresh pool, and those that fail again each in a pool of their own:
   only the job that kills its worker is reported.
 * **Ray** (``ray_address``, ``pip install 'intergen-phys[ray]'``): one task per job on the
@@ -16,12 +16,12 @@ jobs finish:
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from concurrent.futures.process import BrokenProcessPool
 
 from intergen_phys.cluster import ray_session
+from intergen_phys.workers import spawn_pool, stop_workers
 
 Result = tuple[str, "dict | None", "str | None"]
 
@@ -32,31 +32,11 @@ def serial_results(run: Callable, jobs: Sequence) -> Iterator[Result]:
     yield from map(run, jobs)
 
 
-def _quiet_worker() -> None:
-    """A pool worker ignores Ctrl-C: the terminal sends SIGINT to the whole process group, and the
-    parent, not each worker, decides what stops (it ends the workers itself, without tracebacks)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End a pool now: queued jobs cancelled, running workers terminated (a job is whole or absent)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() forgets them
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        process.join(timeout=2)
-
-
 def _pool_round(run: Callable, jobs: Sequence, workers: int, broken: list) -> Iterator[Result]:
     """Run ``jobs`` in one pool, yielding each result as it finishes; the jobs a broken pool took
     down are appended to ``broken``. Interrupted (Ctrl-C, or the caller stops iterating), the
     workers are ended at once."""
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_quiet_worker)
+    pool = spawn_pool(workers)
     finished = False
     try:
         futures = {pool.submit(run, job): job for job in jobs}
@@ -72,7 +52,7 @@ def _pool_round(run: Callable, jobs: Sequence, workers: int, broken: list) -> It
         if finished:
             pool.shutdown(wait=True)
         else:
-            _stop_workers(pool)
+            stop_workers(pool)
 
 
 def pool_results(run: Callable, jobs: Sequence, workers: int, name_of: Callable) -> Iterator[Result]:

@@ -18,6 +18,7 @@ from intergen_phys.formats.clip import Clip
 from intergen_phys.motion.world_check import check_world
 from intergen_phys.physics.metrics import ARTIFACTS, ClipMetrics, MetricParams, measure, params_dict
 from intergen_phys.threads import worker_environment
+from intergen_phys.workers import one_thread_environment
 
 SUMMARY_METRICS = ("penetration_max_m", "penetration_mean_m", "penetration_frame_ratio", "separation_depth_max_m",
                    "collision_rate",
@@ -87,21 +88,6 @@ def _audit_one(args: tuple[Item, MetricParams, Path | None, bool]) -> tuple[str,
 
 #: Worker environment: one compute thread each (numpy's BLAS), so N workers use N cores.
 _ONE_THREAD = worker_environment(1)
-
-
-@contextlib.contextmanager
-def _worker_environment():
-    """Spawned workers inherit the environment at start: set one thread each around the pool."""
-    saved = {k: os.environ.get(k) for k in _ONE_THREAD}
-    os.environ.update(_ONE_THREAD)
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
 
 
 def _finite(values: Iterable) -> list[float]:
@@ -186,7 +172,7 @@ def run_audit(paths: Sequence[str | Path] | str | Path, params: MetricParams | N
                 results: Iterable = backends.ray_results(_audit_one, jobs, ray_address, max(workers, 1), name_of,
                                                          env=_ONE_THREAD)
             elif workers > 1 and len(jobs) > 1:
-                stack.enter_context(_worker_environment())
+                stack.enter_context(one_thread_environment())
                 results = backends.pool_results(_audit_one, jobs, workers, name_of)
             else:
                 results = backends.serial_results(_audit_one, jobs)

@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     written.clear()
     try:
-        apply_threads(getattr(args, "threads", None))
+        args.threads = apply_threads(getattr(args, "threads", None))  # the count in use, for the commands
         return args.func(args)
     except IntergenPhysError as err:
         print(f"error: {error_line(err)}", file=sys.stderr)

@@ -116,6 +116,7 @@ def evaluate(args: argparse.Namespace) -> int:
 
     evaluator = load_evaluator(args.evaluator)
     sampler = Sampler.from_checkpoint(args.checkpoint, normalizer)
+    sampler.projection_workers = args.threads  # a batch's projections side by side on the threads' cores
     model_name = str(args.checkpoint or "the shipped demo checkpoint")
     result = run_protocol(sampler, evaluator, args.data, out, options, model_name, str(args.evaluator))
     header = (f"# Evaluation: {model_name} on {args.data} ({args.split} split, "

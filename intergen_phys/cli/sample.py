@@ -183,6 +183,7 @@ def sample(args: argparse.Namespace) -> int:
     projection = projection_from_args(args)
     precision = precision_from_args(args)
     sampler = Sampler.from_checkpoint(args.checkpoint, normalizer_from_args(args), precision=precision)
+    sampler.projection_workers = args.threads  # a batch's projections side by side on the threads' cores
     warning = emulated_bf16_warning(sampler.precision)
     if warning:
         print(f"warning: {warning}", file=sys.stderr)

@@ -103,13 +103,18 @@ class JointSpaceEdit:
     def change(self, b: int, features: np.ndarray, joints: np.ndarray, k: int, t: int) -> np.ndarray | None:
         raise NotImplementedError
 
+    def changes(self, features: np.ndarray, k: int, t: int) -> list[np.ndarray | None]:
+        """``change`` of every sample of the batch ``(B, 2, T, 262)``, in order (a subclass may
+        run them side by side)."""
+        return [self.change(b, features[b], features_to_joints(features[b]).astype(np.float64), k, t)
+                for b in range(features.shape[0])]
+
     def __call__(self, x0: torch.Tensor, k: int, t: int) -> torch.Tensor:
         if not self.active(k):
             return x0
         features = decode(x0, self.normalizer)
         changed = False
-        for b in range(features.shape[0]):
-            joints = self.change(b, features[b], features_to_joints(features[b]).astype(np.float64), k, t)
+        for b, joints in enumerate(self.changes(features, k, t)):
             if joints is not None:
                 features[b] = reencode(features[b], joints)
                 changed = True

@@ -16,10 +16,11 @@ import numpy as np
 
 from intergen_phys.motion.layout import CONTACT
 from intergen_phys.motion.normalizer import Normalizer
+from intergen_phys.motion.representation import features_to_joints
 from intergen_phys.motion.skeleton import FPS
-from intergen_phys.physics.project import project
 from intergen_phys.sampling.joint_edit import JointSpaceEdit
-from intergen_phys.sampling.projection import Projection
+from intergen_phys.sampling.projection import Projection, project_step
+from intergen_phys.workers import WorkerPool
 
 
 class ProjectionHook(JointSpaceEdit):
@@ -39,9 +40,12 @@ class ProjectionHook(JointSpaceEdit):
     FIXED_RAMP_FRAMES = 8
 
     def __init__(self, normalizer: Normalizer, projection: Projection, steps: int, fps: float = FPS,
-                 held: tuple[int, ...] = (), fixed: np.ndarray | None = None) -> None:
+                 held: tuple[int, ...] = (), fixed: np.ndarray | None = None,
+                 pool: WorkerPool | None = None) -> None:
+        """``pool``: worker processes that project a batch's samples side by side (each sample's
+        projection is independent and deterministic: the same joints as in this process)."""
         super().__init__(normalizer)
-        self.fps, self.params, self.held = fps, projection.params, tuple(held)
+        self.fps, self.params, self.held, self.pool = fps, projection.params, tuple(held), pool
         self.schedule = projection.step_indices(steps)
         self.finish_at = min(self.schedule) if projection.finishes_rigid and self.schedule else None
         self.finish_params = replace(projection.params, strength="rigid")
@@ -56,18 +60,33 @@ class ProjectionHook(JointSpaceEdit):
     def active(self, k: int) -> bool:
         return k in self.schedule
 
-    def change(self, b: int, features: np.ndarray, joints: np.ndarray, k: int, t: int) -> np.ndarray:
+    def _job(self, features: np.ndarray, joints: np.ndarray, k: int) -> tuple:
+        """The arguments of :func:`project_step` for one sample at step ``k``."""
         toe_labels = features[..., CONTACT][..., [1, 3]] > 0.5  # L_foot, R_foot channels
         movable = tuple(p not in self.held for p in range(joints.shape[0]))
-        result = project(joints, self.fps, self.params, contacts=toe_labels, movable=movable)
-        entries = self.diagnostics.setdefault(b, [])
-        entries.append({"step_index": int(k), "timestep": int(t), **result.diagnostics})
-        if k == self.finish_at:
-            result = project(result.joints, self.fps, self.finish_params, contacts=toe_labels, movable=movable)
-            entries.append({"step_index": int(k), "timestep": int(t), "finish": True, **result.diagnostics})
+        return (joints, self.fps, self.params, toe_labels, movable, self.finish_params if k == self.finish_at else None)
+
+    def _taken(self, b: int, k: int, t: int, joints: np.ndarray, projected: np.ndarray, runs: list[dict]) -> np.ndarray:
+        """Record sample ``b``'s runs and return the joints the step takes (tapered beside fixed frames)."""
+        self.diagnostics.setdefault(b, []).extend({"step_index": int(k), "timestep": int(t), **run} for run in runs)
         if self.strength is None:
-            return result.joints
-        return joints + self.strength[None, :, None, None] * (result.joints - joints)
+            return projected
+        return joints + self.strength[None, :, None, None] * (projected - joints)
+
+    def change(self, b: int, features: np.ndarray, joints: np.ndarray, k: int, t: int) -> np.ndarray:
+        return self._taken(b, k, t, joints, *project_step(*self._job(features, joints, k)))
+
+    def changes(self, features: np.ndarray, k: int, t: int) -> list[np.ndarray | None]:
+        if self.pool is None or features.shape[0] < 2:
+            return super().changes(features, k, t)
+        joints = [features_to_joints(f).astype(np.float64) for f in features]
+        futures = [self.pool.submit(project_step, *self._job(f, j, k)) for f, j in zip(features, joints)]
+        try:
+            outcomes = [future.result() for future in futures]
+        except BaseException:  # Ctrl-C or a failed job: nothing of this step is kept, no worker left running
+            self.pool.stop()
+            raise
+        return [self._taken(b, k, t, j, *outcome) for b, (j, outcome) in enumerate(zip(joints, outcomes))]
 
 
 def fixed_taper(fixed: np.ndarray, ramp: int) -> np.ndarray:

@@ -24,8 +24,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from intergen_phys.errors import ParameterError
-from intergen_phys.physics.project import ProjectionParams
+from intergen_phys.physics.project import ProjectionParams, project
 
 DEFAULT_SCHEDULE = "end4"
 #: What the last scheduled step ends with: ``rigid`` (the rigid solve) or ``none``.
@@ -55,6 +57,21 @@ class Projection:
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""
         return parse_schedule(self.schedule, steps)
+
+
+def project_step(joints: np.ndarray, fps: float, params: ProjectionParams, contacts: np.ndarray,
+                 movable: tuple[bool, ...], finish: ProjectionParams | None = None) -> tuple[np.ndarray, list[dict]]:
+    """One scheduled step's projection of one sample: ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at
+    ``params``' strength, then, with ``finish``, the rigid solve on that result with the same toe
+    ``contacts`` ``(P, T, 2)`` and held persons. Returns the joints and one diagnostics dict per run
+    (the finish's marked ``"finish": true``). A job of its own (torch-free, picklable), so a
+    batch's samples can be projected in worker processes."""
+    result = project(joints, fps, params, contacts=contacts, movable=movable)
+    runs = [result.diagnostics]
+    if finish is not None:
+        result = project(result.joints, fps, finish, contacts=contacts, movable=movable)
+        runs.append({"finish": True, **result.diagnostics})
+    return result.joints, runs
 
 
 def parse_schedule(text: str, steps: int) -> set[int]:

@@ -36,6 +36,7 @@ from intergen_phys.sampling.physics_hook import ProjectionHook
 from intergen_phys.sampling.precision import resolve as resolve_precision
 from intergen_phys.sampling.projection import Projection
 from intergen_phys.text import TextEncoder, build_text_encoder, check_prompts
+from intergen_phys.workers import WorkerPool
 
 DEMO_CHECKPOINT = "demo.pt"
 OFFICIAL_WINDOW = 300  # frames: the official max_gt_length
@@ -85,9 +86,12 @@ class Sampler:
     """A loaded model, its text encoder and normaliser, ready to turn prompts into clips."""
 
     def __init__(self, loaded: LoadedModel, text_encoder: TextEncoder | None = None,
-                 dtype: torch.dtype = torch.float32, device: str = "cpu", precision: str | None = None) -> None:
+                 dtype: torch.dtype = torch.float32, device: str = "cpu", precision: str | None = None,
+                 projection_workers: int = 1) -> None:
         """``precision``: ``fp32``, ``bf16``, ``int8`` or ``auto`` (:mod:`.precision`: the fastest
-        this CPU runs natively); without it ``dtype`` decides (``torch.bfloat16``: bf16)."""
+        this CPU runs natively); without it ``dtype`` decides (``torch.bfloat16``: bf16).
+        ``projection_workers`` (:attr:`projection_workers`): processes that project a batch's
+        samples side by side; 1 projects them in this process."""
         if loaded.normalizer is None:
             raise IntergenPhysError("the official checkpoint carries no normaliser: pass the official "
                                     "global_mean.npy and global_std.npy as a normalizer")
@@ -107,6 +111,30 @@ class Sampler:
                    torch.zeros(2, loaded.config.text_dim, device=self.device))
         self.precision, self.net = resolve_precision(requested, model, example)
         self.dtype = torch.bfloat16 if self.precision.precision == "bf16" else torch.float32
+        #: Worker processes for the physics projection of a batch (at most one per sample; the CLI
+        #: gives ``--threads``). The projection is single-threaded NumPy/MuJoCo/QP work between two
+        #: network calls, so on N cores N samples are projected at once; each worker is spawned,
+        #: so a script that samples with more than 1 needs the ``if __name__ == "__main__":`` guard.
+        self.projection_workers = projection_workers
+        self._workers: WorkerPool | None = None
+
+    def close(self) -> None:
+        """End the projection's worker processes (they are started again when needed)."""
+        if self._workers is not None:
+            self._workers.close()
+            self._workers = None
+
+    def _projection_pool(self, batch: int) -> WorkerPool | None:
+        """The worker pool that projects a batch of ``batch`` samples; ``None``: in this process."""
+        workers = min(int(self.projection_workers), batch)
+        if workers < 2:
+            return None
+        if self._workers is None or self._workers.workers != workers:
+            self.close()
+            self._workers = WorkerPool(workers)
+            # spawned now, importing the projection while the network runs its first steps
+            self._workers.warm("intergen_phys.sampling.projection")
+        return self._workers
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, normalizer: Normalizer | None = None,
@@ -155,8 +183,11 @@ class Sampler:
             # solve's planted feet would hold them back (measured: an approach missed by 0.35 m on
             # average), so such a window keeps the steps' strength alone.
             projection = replace(projection, finish="none")
-        hook = None if projection is None else ProjectionHook(self.normalizer, projection, steps, FPS, held=plan.held,
-                                                              fixed=plan.fixed_frames(frames))
+        hook = None
+        if projection is not None:
+            pool = self._projection_pool(len(prompts)) if projection.step_indices(steps) else None
+            hook = ProjectionHook(self.normalizer, projection, steps, FPS, held=plan.held,
+                                  fixed=plan.fixed_frames(frames), pool=pool)
         began = time.perf_counter()
         feats = self.sample_features(prompts, frames, seed, steps, guidance, hook, inpaint=plan.inpaint,
                                      edit=plan.edit, progress=progress, solver=solver).numpy()
@@ -225,6 +256,8 @@ class Sampler:
         check_solver(solver)
         if batch_size < 1:
             raise ParameterError("batch_size", f"must be >= 1, got {batch_size}")
+        if not isinstance(self.projection_workers, int) or self.projection_workers < 1:
+            raise ParameterError("projection_workers", f"must be an integer >= 1, got {self.projection_workers!r}")
         if projection is not None:
             projection.step_indices(steps)  # a bad schedule fails before any work
         controls.check(frames)
