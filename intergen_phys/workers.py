@@ -62,6 +62,12 @@ def stop_workers(pool: ProcessPoolExecutor) -> None:
         process.join(timeout=2)
 
 
+def _import(module: str) -> int:
+    """A warm-up job: import ``module`` in the worker; its process id (a module does not pickle)."""
+    importlib.import_module(module)
+    return os.getpid()
+
+
 class WorkerPool:
     """A pool of ``workers`` spawned processes that starts on first use (:meth:`submit`) and starts
     afresh after :meth:`stop`; :meth:`warm` starts the workers ahead of their first jobs."""
@@ -76,10 +82,10 @@ class WorkerPool:
         with one_thread_environment():  # the pool spawns its processes as the first jobs arrive
             return self._pool.submit(fn, *args)
 
-    def warm(self, module: str) -> None:
-        """Start every worker now, importing ``module`` (the jobs' own), while this process goes on."""
-        for _ in range(self.workers):
-            self.submit(importlib.import_module, module)
+    def warm(self, module: str) -> list[Future]:
+        """Start every worker now, importing ``module`` (the jobs' own), while this process goes on;
+        the warm-up jobs' futures (each worker's process id)."""
+        return [self.submit(_import, module) for _ in range(self.workers)]
 
     def stop(self) -> None:
         """End the workers now (Ctrl-C, a failed job): queued jobs cancelled, running ones terminated."""

@@ -17,12 +17,9 @@ import argparse
 import time
 
 import numpy as np
-import torch
 
-from intergen_phys.physics.project import STRENGTHS, ProjectionParams, project
-from intergen_phys.physics.track import track
-from intergen_phys.sampling.projection import Projection
-from intergen_phys.sampling.sampler import Sampler
+# torch and the sampler are imported inside the functions: the projection's worker processes
+# import this script as their main module, and a command's workers (the CLI's) do not load torch.
 
 
 def _mean_seconds(fn, repeats: int) -> float:
@@ -41,6 +38,12 @@ def main() -> None:
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--rounds", type=int, default=2, help="runs of each sampling row (the fastest is reported)")
     args = parser.parse_args()
+    import torch
+
+    from intergen_phys.physics.project import STRENGTHS, ProjectionParams, project
+    from intergen_phys.physics.track import track
+    from intergen_phys.sampling.sampler import Sampler
+
     torch.set_num_threads(1)
     sampler = Sampler.from_checkpoint()
     clip = sampler.sample(["two people walk toward each other and shake hands"],
@@ -57,13 +60,17 @@ def main() -> None:
         sampling(sampler, args.frames, args.threads, args.rounds)
 
 
-def sampling(sampler: Sampler, frames: int, thread_counts: list[int], rounds: int) -> None:
+def sampling(sampler, frames: int, thread_counts: list[int], rounds: int) -> None:
     """Plain, ``end4`` without its finish and ``end4`` (the default) on one batch of 8 prompts, the
     projection in as many worker processes as threads (what ``sample --threads N`` does) and, from
     2 threads, in this process too. Each run starts its workers afresh (a command's cost); the
     rows alternate over ``rounds`` and each row reports its fastest run (the machine is shared)."""
     import sys
     from pathlib import Path
+
+    import torch
+
+    from intergen_phys.sampling.projection import Projection
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from eval_projection import PROMPTS

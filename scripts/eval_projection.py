@@ -5,7 +5,8 @@ a table (Markdown + JSON); also project captured CMU clips and report how little
     python scripts/eval_projection.py [--out out/eval_projection] [--frames 120]
 
 Everything is measured in this one run (wall times relative to plain sampling, same prompts
-and seeds). The prompts are PROMPTS below; prompt i of seed group s uses seed 1000*s + i.
+and seeds; the projection in as many worker processes as torch has threads, as ``sample`` does).
+The prompts are PROMPTS below; prompt i of seed group s uses seed 1000*s + i.
 """
 
 from __future__ import annotations
@@ -22,7 +23,9 @@ from intergen_phys.fileio import atomic_write_text
 from intergen_phys.physics.metrics import ARTIFACTS
 from intergen_phys.physics.project import STRENGTHS, ProjectionParams, project
 from intergen_phys.sampling.projection import Projection
-from intergen_phys.sampling.sampler import Sampler
+
+# The sampler (and torch) load inside main(): the projection's worker processes import this script
+# as their main module.
 
 PROMPTS = [
     "two people walk toward each other and shake hands",
@@ -66,7 +69,12 @@ def main() -> None:
                              "the wall-time ratio")
     args = parser.parse_args()
     out = Path(args.out)
+    import torch
+
+    from intergen_phys.sampling.sampler import Sampler
+
     sampler = Sampler.from_checkpoint()
+    sampler.projection_workers = torch.get_num_threads()  # as `sample --threads N` does
     rows = {}
     for schedule, strength, finish in RUNS:
         name = run_name(schedule, strength, finish)

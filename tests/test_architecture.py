@@ -14,7 +14,9 @@ def _modules_after(imports: list[str]) -> set[str]:
 def test_audit_path_leaves_torch_out():
     loaded = _modules_after(["intergen_phys", "intergen_phys.physics", "intergen_phys.audit",
                              "intergen_phys.physics.project", "intergen_phys.physics.track",
-                             "intergen_phys.formats.convert", "intergen_phys.viz"])
+                             "intergen_phys.formats.convert", "intergen_phys.viz",
+                             # what a projection worker process imports (its jobs, its start)
+                             "intergen_phys.sampling.projection", "intergen_phys.workers"])
     assert "torch" not in loaded
 
 

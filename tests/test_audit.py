@@ -92,7 +92,7 @@ def test_shards_and_workers_cover_the_set(tmp_path):
 def test_workers_run_in_a_process_pool(tmp_path, monkeypatch):
     from concurrent.futures import ProcessPoolExecutor
 
-    from intergen_phys.audit import backends
+    from intergen_phys import workers
 
     pools = []
 
@@ -101,7 +101,7 @@ def test_workers_run_in_a_process_pool(tmp_path, monkeypatch):
             pools.append(kwargs["max_workers"])
             super().__init__(*args, **kwargs)
 
-    monkeypatch.setattr(backends, "ProcessPoolExecutor", Recording)
+    monkeypatch.setattr(workers, "ProcessPoolExecutor", Recording)
     for i in range(3):
         example_pair(30 + i).save(tmp_path / "clips" / f"c{i}.npz")
     assert main(["audit", str(tmp_path / "clips"), "--out", str(tmp_path / "one")]) == EXIT_OK

@@ -161,6 +161,32 @@ def test_the_pool_streams_results_as_they_finish():
     assert time.perf_counter() - began < 50
 
 
+def test_a_worker_pool_starts_its_workers_ahead_and_again_after_a_stop():
+    """``warm`` starts every worker at once (two processes spawned before any job ran, each with
+    one compute thread); ``stop`` ends them and the next job starts the pool afresh; ``close``
+    lets them exit."""
+    import os
+
+    from intergen_phys.workers import WorkerPool
+
+    pool = WorkerPool(2)
+    warming = pool.warm("json")
+    assert len(pool._pool._processes) == 2  # spawned by the warm-up, not when the first job comes
+    first = {future.result(timeout=60) for future in warming}
+    assert os.getpid() not in first
+    assert pool.submit(_thread_setting).result(timeout=60) == "1"
+    pool.stop()
+    assert pool.submit(os.getpid).result(timeout=60) not in first  # a fresh process
+    pool.close()
+    assert pool._pool is None
+
+
+def _thread_setting():
+    import os
+
+    return os.environ.get("OMP_NUM_THREADS")
+
+
 def _sleep_job(job):
     time.sleep(job[1])
     return job[0], {}, None
