@@ -184,7 +184,7 @@ def test_a_worker_crash_is_one_bad_item_and_the_rest_finish(tmp_path, monkeypatc
     whole = run_audit([folder], progress=False)
     monkeypatch.setenv(CRASH_ON, "c2")  # the worker auditing c2 dies, as a segfault would kill it
     crashed = run_audit([folder], workers=2, progress=False)
-    assert list(crashed["bad"]) == ["c2"] and "worker died" in crashed["bad"]["c2"]
+    assert list(crashed["bad"]) == ["c2"] and "worker process died" in crashed["bad"]["c2"]
     assert crashed["clips"] == {k: v for k, v in whole["clips"].items() if k != "c2"}
 
 

@@ -297,3 +297,43 @@ def test_the_root_travels_at_most_the_clips_pelvis_travel_plus_the_catch_up(samp
     # foot twist swings 80 degrees a frame for two frames; 0.75 m before any of these limits).
     step = lambda j: np.linalg.norm(np.diff(j, axis=1), axis=-1).max()  # noqa: E731
     assert step(out) <= step(clip.joints)
+
+
+def test_the_project_command_projects_a_folder_in_worker_processes(tmp_path, capsys, monkeypatch):
+    """``project --workers 2``: a pool of 2 processes, the same files as one process (each clip
+    whole in one worker), the bad item reported and the good ones written; a bad count refused
+    before anything runs."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from intergen_phys import workers
+    from intergen_phys.cli import EXIT_BAD_INPUT, EXIT_PARTIAL, main
+    from intergen_phys.data.synthetic import example_pair
+    from intergen_phys.formats.clip import load_clip
+
+    pools = []
+
+    class Recording(ProcessPoolExecutor):
+        def __init__(self, *args, **kwargs):
+            pools.append(kwargs["max_workers"])
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(workers, "ProcessPoolExecutor", Recording)
+
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    for i in range(3):
+        example_pair(30 + 5 * i).save(folder / f"c{i}.npz")
+    (folder / "broken.npz").write_bytes(b"not a zip")
+    assert main(["project", str(folder), "--out", str(tmp_path / "one")]) == EXIT_PARTIAL
+    assert pools == []
+    assert main(["project", str(folder), "--out", str(tmp_path / "two"), "--workers", "2"]) == EXIT_PARTIAL
+    assert pools == [2]
+    err = capsys.readouterr().err
+    assert "bad item broken" in err and "projected 3 of 4" in err
+    for i in range(3):
+        one, two = load_clip(tmp_path / "one" / f"c{i}.npz"), load_clip(tmp_path / "two" / f"c{i}.npz")
+        np.testing.assert_array_equal(one.joints, two.joints)
+        assert {k: v for k, v in one.meta["projection"].items() if k != "seconds"} == \
+            {k: v for k, v in two.meta["projection"].items() if k != "seconds"}
+    assert main(["project", str(folder), "--out", str(tmp_path / "three"), "--workers", "0"]) == EXIT_BAD_INPUT
+    assert "--workers must be >= 1" in capsys.readouterr().err and not (tmp_path / "three").exists()

@@ -1,4 +1,5 @@
-"""Where audit jobs run: in this process, in a pool of local processes, or as Ray tasks.
+"""Where audit jobs (and ``project``'s clips) run: in this process, in a pool of local processes, or as Ray
+tasks.
 
 Every backend yields ``(name, metrics, reason)`` per job as jobs finish, so results stream into
 one report however many machines produce them. A job whose worker dies (a segfault in a native
@@ -25,7 +26,7 @@ from intergen_phys.workers import spawn_pool, stop_workers
 
 Result = tuple[str, "dict | None", "str | None"]
 
-CRASHED = "the audit worker died on this clip ({})"
+CRASHED = "the worker process died on this clip ({})"
 
 
 def serial_results(run: Callable, jobs: Sequence) -> Iterator[Result]:

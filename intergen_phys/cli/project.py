@@ -41,6 +41,8 @@ def register(sub) -> None:
                         "each input's own medians; rigid strength only)")
     p.add_argument("--no-labels", action="store_true",
                    help="ignore the clips' foot-contact labels (features); plant feet from geometry alone")
+    p.add_argument("--workers", type=int, default=1,
+                   help="parallel processes (default 1; at most the cores this process may use), one thread each")
     add_force_option(p)
     p.set_defaults(func=run)
 
@@ -64,13 +66,47 @@ def _contacts(clip, use_labels: bool) -> np.ndarray | None:
     return foot_contact_labels(clip.features)
 
 
-def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from intergen_phys.audit.items import collect_items, unique_names
-    from intergen_phys.formats.clip import Clip
+def _project_item(job: tuple) -> tuple[str, dict | None, str | None]:
+    """One input projected (in this process or a worker's): ``(name, projected, reason)``, the
+    projected clip's fields or the reason it is a bad item. A job of its own, so that the
+    clips of a folder can be projected side by side."""
     from intergen_phys.physics.project import ProjectionParams, project
 
+    item, strength, hold, rest, use_labels = job
+    try:
+        clip = item.load()
+        persons = clip.joints.shape[0]
+        if hold and hold > persons:
+            raise IntergenPhysError(f"--hold {hold}: the clip has {persons} person(s)")
+        if rest is not None and rest.shape[0] != persons:
+            raise IntergenPhysError(f"--rest holds {rest.shape[0]} person(s), the clip {persons}")
+        movable = tuple(p + 1 != hold for p in range(persons))
+        if not any(movable):
+            raise IntergenPhysError("--hold leaves nobody to move in a one-person clip")
+        result = project(clip.joints.astype(np.float64), clip.fps, ProjectionParams(strength=strength),
+                         contacts=_contacts(clip, use_labels), movable=movable, rest_lengths=rest)
+    except IntergenPhysError as err:
+        return item.name, None, str(err)
+    meta = {**clip.meta, "projection": {"strength": strength, "source": list(item.paths),
+                                        **({"held_person": hold} if hold else {}), **result.diagnostics}}
+    return item.name, {"joints": result.joints.astype(np.float32), "fps": clip.fps, "text": clip.text,
+                       "meta": meta}, None
+
+
+def run(args: argparse.Namespace) -> int:
+    from contextlib import ExitStack
+
+    from tqdm import tqdm
+
+    from intergen_phys.audit import backends
+    from intergen_phys.audit.items import collect_items, unique_names
+    from intergen_phys.formats.clip import Clip
+    from intergen_phys.threads import at_most_usable_cores
+    from intergen_phys.workers import one_thread_environment
+
+    if args.workers < 1:
+        raise IntergenPhysError(f"--workers must be >= 1, got {args.workers}")
+    workers = at_most_usable_cores(args.workers, "--workers")
     out = check_output_folder(args.out)
     items, bad = collect_items(args.inputs)
     items = unique_names(items)
@@ -80,36 +116,28 @@ def run(args: argparse.Namespace) -> int:
     targets = {item.name: out / f"{item.name}.npz" for item in items}
     refuse_existing(targets.values(), args.force)
     rest = _rest_lengths(args.rest, args.strength)
-    params = ProjectionParams(strength=args.strength)
+    jobs = [(item, args.strength, args.hold, rest, not args.no_labels) for item in items]
     done = 0
-    for item in tqdm(items, desc="projecting", unit="clip"):
-        try:
-            clip = item.load()
-            persons = clip.joints.shape[0]
-            if args.hold and args.hold > persons:
-                raise IntergenPhysError(f"--hold {args.hold}: the clip has {persons} person(s)")
-            if rest is not None and rest.shape[0] != persons:
-                raise IntergenPhysError(f"--rest holds {rest.shape[0]} person(s), the clip {persons}")
-            movable = tuple(p + 1 != args.hold for p in range(persons))
-            if not any(movable):
-                raise IntergenPhysError("--hold leaves nobody to move in a one-person clip")
-            result = project(clip.joints.astype(np.float64), clip.fps, params,
-                             contacts=_contacts(clip, not args.no_labels), movable=movable, rest_lengths=rest)
-        except IntergenPhysError as err:
-            bad[item.name] = str(err)
-            continue
-        meta = {**clip.meta, "projection": {"strength": args.strength, "source": list(item.paths),
-                                            **({"held_person": args.hold} if args.hold else {}),
-                                            **result.diagnostics}}
-        # The features were the model's encoding of the old joints: they no longer match.
-        projected = Clip(joints=result.joints.astype(np.float32), fps=clip.fps, text=clip.text, meta=meta)
-        targets[item.name].parent.mkdir(parents=True, exist_ok=True)
-        d = result.diagnostics
-        wrote(projected.save(targets[item.name]),
-              f"penetration {d['penetration_before_m'] * 100:.1f} -> {d['penetration_after_m'] * 100:.1f} cm, "
-              f"ground {d['ground_before_mm']:.1f} -> {d['ground_after_mm']:.1f} mm, skate {d['skate_before_mm']:.1f} "
-              f"-> {d['skate_after_mm']:.1f} mm, bone-length std {d['bone_length_std_max_mm']:.2g} mm")
-        done += 1
+    with ExitStack() as stack:
+        if workers > 1 and len(jobs) > 1:  # each clip whole in one worker, written here as it finishes
+            stack.enter_context(one_thread_environment())
+            results = backends.pool_results(_project_item, jobs, workers, lambda job: job[0].name)
+        else:
+            results = backends.serial_results(_project_item, jobs)
+        for name, fields, reason in tqdm(results, total=len(jobs), desc="projecting", unit="clip"):
+            if fields is None:
+                bad[name] = reason
+                continue
+            # The features were the model's encoding of the old joints: they no longer match.
+            projected = Clip(**fields)
+            targets[name].parent.mkdir(parents=True, exist_ok=True)
+            d = fields["meta"]["projection"]
+            wrote(projected.save(targets[name]),
+                  f"penetration {d['penetration_before_m'] * 100:.1f} -> {d['penetration_after_m'] * 100:.1f} cm, "
+                  f"ground {d['ground_before_mm']:.1f} -> {d['ground_after_mm']:.1f} mm, skate "
+                  f"{d['skate_before_mm']:.1f} -> {d['skate_after_mm']:.1f} mm, bone-length std "
+                  f"{d['bone_length_std_max_mm']:.2g} mm")
+            done += 1
     report_bad_items(bad, done, args.inputs, "projected")
     if bad:
         print(f"projected {done} of {done + len(bad)} item(s); {len(bad)} bad", file=sys.stderr)
