@@ -27,9 +27,10 @@ import numpy as np
 from intergen_phys.audit.runner import audit_clip
 from intergen_phys.fileio import atomic_write_text
 from intergen_phys.physics.project import ProjectionParams
-from intergen_phys.sampling.controls import Approach, Controls, HeldPerson
 from intergen_phys.sampling.projection import Projection
-from intergen_phys.sampling.sampler import Sampler
+
+# The sampler and the controls (torch) load inside the functions: the projection's worker
+# processes import this script as their main module.
 
 ROOT = Path(__file__).resolve().parents[1]
 PROMPTS = [
@@ -56,7 +57,9 @@ def distance_of(seed: int, seeds: int) -> float:
     return round(0.30 + 0.20 * seed / max(seeds - 1, 1), 3)
 
 
-def approach_rows(sampler: Sampler, seeds: int, runs: tuple = RUNS) -> tuple[dict, list]:
+def approach_rows(sampler, seeds: int, runs: tuple = RUNS) -> tuple[dict, list]:
+    from intergen_phys.sampling.controls import Approach, Controls
+
     rows, per_sample = {}, []
     for name, projection in runs:
         began = time.perf_counter()
@@ -81,8 +84,9 @@ def approach_rows(sampler: Sampler, seeds: int, runs: tuple = RUNS) -> tuple[dic
     return rows, per_sample
 
 
-def reaction_rows(sampler: Sampler, cmu: Path, seeds: int, runs: tuple = RUNS) -> list[dict]:
+def reaction_rows(sampler, cmu: Path, seeds: int, runs: tuple = RUNS) -> list[dict]:
     from intergen_phys.formats.convert import bvh_to_clip
+    from intergen_phys.sampling.controls import Controls, HeldPerson
 
     handshake = bvh_to_clip([cmu / "pairs" / "18_01.bvh", cmu / "pairs" / "19_01.bvh"])
     rows = []
@@ -129,7 +133,12 @@ def main() -> None:
                              "always run)")
     args = parser.parse_args()
     runs = tuple(run for run in RUNS if run[0] in ("plain", "end4") or not args.runs or run[0] in args.runs)
+    import torch
+
+    from intergen_phys.sampling.sampler import Sampler
+
     sampler = Sampler.from_checkpoint(args.checkpoint)
+    sampler.projection_workers = torch.get_num_threads()  # as `sample --threads N` does
     rows, per_sample = approach_rows(sampler, args.seeds, runs)
     reaction = reaction_rows(sampler, Path(args.cmu), args.seeds, runs) if Path(args.cmu).is_dir() else []
     table = markdown(rows, reaction)
