@@ -90,3 +90,22 @@ def write_tiny_checkpoint(path: Path, info: dict | None = None) -> Path:
 def tiny_checkpoint(tmp_path):
     """:func:`write_tiny_checkpoint` in the test's folder."""
     return write_tiny_checkpoint(tmp_path / "tiny.pt")
+
+
+@pytest.fixture
+def recorded_pools(monkeypatch):
+    """The worker count of every process pool started (:mod:`intergen_phys.workers`) during the
+    test, in order: a pool that runs records itself, a serial path records nothing."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from intergen_phys import workers
+
+    pools: list[int] = []
+
+    class Recording(ProcessPoolExecutor):
+        def __init__(self, *args, **kwargs):
+            pools.append(kwargs["max_workers"])
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(workers, "ProcessPoolExecutor", Recording)
+    return pools

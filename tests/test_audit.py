@@ -89,19 +89,8 @@ def test_shards_and_workers_cover_the_set(tmp_path):
             parse_shard(bad)
 
 
-def test_workers_run_in_a_process_pool(tmp_path, monkeypatch):
-    from concurrent.futures import ProcessPoolExecutor
-
-    from intergen_phys import workers
-
-    pools = []
-
-    class Recording(ProcessPoolExecutor):
-        def __init__(self, *args, **kwargs):
-            pools.append(kwargs["max_workers"])
-            super().__init__(*args, **kwargs)
-
-    monkeypatch.setattr(workers, "ProcessPoolExecutor", Recording)
+def test_workers_run_in_a_process_pool(tmp_path, recorded_pools):
+    pools = recorded_pools
     for i in range(3):
         example_pair(30 + i).save(tmp_path / "clips" / f"c{i}.npz")
     assert main(["audit", str(tmp_path / "clips"), "--out", str(tmp_path / "one")]) == EXIT_OK

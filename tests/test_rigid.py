@@ -299,25 +299,15 @@ def test_the_root_travels_at_most_the_clips_pelvis_travel_plus_the_catch_up(samp
     assert step(out) <= step(clip.joints)
 
 
-def test_the_project_command_projects_a_folder_in_worker_processes(tmp_path, capsys, monkeypatch):
+def test_the_project_command_projects_a_folder_in_worker_processes(tmp_path, capsys, recorded_pools):
     """``project --workers 2``: a pool of 2 processes, the same files as one process (each clip
     whole in one worker), the bad item reported and the good ones written; a bad count refused
     before anything runs."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    from intergen_phys import workers
     from intergen_phys.cli import EXIT_BAD_INPUT, EXIT_PARTIAL, main
     from intergen_phys.data.synthetic import example_pair
     from intergen_phys.formats.clip import load_clip
 
-    pools = []
-
-    class Recording(ProcessPoolExecutor):
-        def __init__(self, *args, **kwargs):
-            pools.append(kwargs["max_workers"])
-            super().__init__(*args, **kwargs)
-
-    monkeypatch.setattr(workers, "ProcessPoolExecutor", Recording)
+    pools = recorded_pools
 
     folder = tmp_path / "clips"
     folder.mkdir()
