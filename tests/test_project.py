@@ -533,3 +533,32 @@ def test_an_interrupted_batch_projection_ends_its_workers():
     with pytest.raises(KeyboardInterrupt):
         hook.changes(np.zeros((2, 2, 4, 262)), k=0, t=0)
     assert pool.stopped == 1 and hook.diagnostics == {}
+
+
+def test_a_projection_worker_that_dies_is_one_error_line():
+    """A worker killed mid-job (the out-of-memory killer, a crash in native code): the pool is
+    ended and the sampler raises the package's error, naming the step and how to avoid the pool
+    (the CLI prints it as one line, exit 2), not a traceback."""
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from intergen_phys.motion.normalizer import Normalizer
+    from intergen_phys.sampling.physics_hook import ProjectionHook
+    from intergen_phys.sampling.projection import Projection
+
+    class DeadPool:
+        workers, stopped = 2, 0
+
+        def submit(self, fn, *args):
+            future = Future()
+            future.set_exception(BrokenProcessPool("A process in the process pool was terminated abruptly"))
+            return future
+
+        def stop(self):
+            self.stopped += 1
+
+    pool = DeadPool()
+    hook = ProjectionHook(Normalizer(np.zeros(262), np.ones(262)), Projection("end2"), steps=10, pool=pool)
+    with pytest.raises(IntergenPhysError, match="projection worker process died at DDIM step 1.*--threads 1"):
+        hook.changes(np.zeros((2, 2, 4, 262)), k=1, t=0)
+    assert pool.stopped == 1

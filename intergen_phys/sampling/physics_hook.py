@@ -10,10 +10,12 @@ MuJoCo and the physics never imports the model: this module joins them.
 
 from __future__ import annotations
 
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import replace
 
 import numpy as np
 
+from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.layout import CONTACT
 from intergen_phys.motion.normalizer import Normalizer
 from intergen_phys.motion.representation import features_to_joints
@@ -83,6 +85,10 @@ class ProjectionHook(JointSpaceEdit):
         futures = [self.pool.submit(project_step, *self._job(f, j, k)) for f, j in zip(features, joints)]
         try:
             outcomes = [future.result() for future in futures]
+        except BrokenProcessPool as err:  # killed (out of memory) or crashed in native code
+            self.pool.stop()
+            raise IntergenPhysError(f"a projection worker process died at DDIM step {k} ({err}); "
+                                    "with one thread (--threads 1) the projection runs in this process") from err
         except BaseException:  # Ctrl-C or a failed job: nothing of this step is kept, no worker left running
             self.pool.stop()
             raise
