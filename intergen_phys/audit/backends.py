@@ -22,7 +22,7 @@ from concurrent.futures import as_completed
 from concurrent.futures.process import BrokenProcessPool
 
 from intergen_phys.cluster import ray_session
-from intergen_phys.workers import spawn_pool, stop_workers
+from intergen_phys.workers import one_thread_environment, spawn_pool, stop_workers
 
 Result = tuple[str, "dict | None", "str | None"]
 
@@ -40,7 +40,8 @@ def _pool_round(run: Callable, jobs: Sequence, workers: int, broken: list) -> It
     pool = spawn_pool(workers)
     finished = False
     try:
-        futures = {pool.submit(run, job): job for job in jobs}
+        with one_thread_environment():  # the pool spawns its processes as these jobs arrive
+            futures = {pool.submit(run, job): job for job in jobs}
         for future in as_completed(futures):
             try:
                 result = future.result()

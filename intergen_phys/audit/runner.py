@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 from collections.abc import Iterable, Sequence
@@ -18,7 +17,6 @@ from intergen_phys.formats.clip import Clip
 from intergen_phys.motion.world_check import check_world
 from intergen_phys.physics.metrics import ARTIFACTS, ClipMetrics, MetricParams, measure, params_dict
 from intergen_phys.threads import worker_environment
-from intergen_phys.workers import one_thread_environment
 
 SUMMARY_METRICS = ("penetration_max_m", "penetration_mean_m", "penetration_frame_ratio", "separation_depth_max_m",
                    "collision_rate",
@@ -167,26 +165,24 @@ def run_audit(paths: Sequence[str | Path] | str | Path, params: MetricParams | N
         return report
 
     try:
-        with contextlib.ExitStack() as stack:
-            if ray_address is not None:
-                results: Iterable = backends.ray_results(_audit_one, jobs, ray_address, max(workers, 1), name_of,
-                                                         env=_ONE_THREAD)
-            elif workers > 1 and len(jobs) > 1:
-                stack.enter_context(one_thread_environment())
-                results = backends.pool_results(_audit_one, jobs, workers, name_of)
-            else:
-                results = backends.serial_results(_audit_one, jobs)
-            for name, metrics, reason in results:
-                bar.update(1)
-                if metrics is None:
-                    bad[name] = reason
-                    continue
-                view = metrics.pop(VIEW_KEY, None)
-                if view is not None:
-                    from intergen_phys.page.html import write_view
+        if ray_address is not None:
+            results: Iterable = backends.ray_results(_audit_one, jobs, ray_address, max(workers, 1), name_of,
+                                                     env=_ONE_THREAD)
+        elif workers > 1 and len(jobs) > 1:
+            results = backends.pool_results(_audit_one, jobs, workers, name_of)
+        else:
+            results = backends.serial_results(_audit_one, jobs)
+        for name, metrics, reason in results:
+            bar.update(1)
+            if metrics is None:
+                bad[name] = reason
+                continue
+            view = metrics.pop(VIEW_KEY, None)
+            if view is not None:
+                from intergen_phys.page.html import write_view
 
-                    write_view(view_dir, name, view)
-                clips[name] = {**metrics, "source": sources.get(name)}
+                write_view(view_dir, name, view)
+            clips[name] = {**metrics, "source": sources.get(name)}
     except KeyboardInterrupt:
         bar.close()
         raise AuditInterrupted(report_of(partial=True)) from None

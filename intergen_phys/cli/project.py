@@ -94,15 +94,12 @@ def _project_item(job: tuple) -> tuple[str, dict | None, str | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from contextlib import ExitStack
-
     from tqdm import tqdm
 
     from intergen_phys.audit import backends
     from intergen_phys.audit.items import collect_items, unique_names
     from intergen_phys.formats.clip import Clip
     from intergen_phys.threads import at_most_usable_cores
-    from intergen_phys.workers import one_thread_environment
 
     if args.workers < 1:
         raise IntergenPhysError(f"--workers must be >= 1, got {args.workers}")
@@ -118,26 +115,23 @@ def run(args: argparse.Namespace) -> int:
     rest = _rest_lengths(args.rest, args.strength)
     jobs = [(item, args.strength, args.hold, rest, not args.no_labels) for item in items]
     done = 0
-    with ExitStack() as stack:
-        if workers > 1 and len(jobs) > 1:  # each clip whole in one worker, written here as it finishes
-            stack.enter_context(one_thread_environment())
-            results = backends.pool_results(_project_item, jobs, workers, lambda job: job[0].name)
-        else:
-            results = backends.serial_results(_project_item, jobs)
-        for name, fields, reason in tqdm(results, total=len(jobs), desc="projecting", unit="clip"):
-            if fields is None:
-                bad[name] = reason
-                continue
-            # The features were the model's encoding of the old joints: they no longer match.
-            projected = Clip(**fields)
-            targets[name].parent.mkdir(parents=True, exist_ok=True)
-            d = fields["meta"]["projection"]
-            wrote(projected.save(targets[name]),
-                  f"penetration {d['penetration_before_m'] * 100:.1f} -> {d['penetration_after_m'] * 100:.1f} cm, "
-                  f"ground {d['ground_before_mm']:.1f} -> {d['ground_after_mm']:.1f} mm, skate "
-                  f"{d['skate_before_mm']:.1f} -> {d['skate_after_mm']:.1f} mm, bone-length std "
-                  f"{d['bone_length_std_max_mm']:.2g} mm")
-            done += 1
+    if workers > 1 and len(jobs) > 1:  # each clip whole in one worker, written here as it finishes
+        results = backends.pool_results(_project_item, jobs, workers, lambda job: job[0].name)
+    else:
+        results = backends.serial_results(_project_item, jobs)
+    for name, fields, reason in tqdm(results, total=len(jobs), desc="projecting", unit="clip"):
+        if fields is None:
+            bad[name] = reason
+            continue
+        # The features were the model's encoding of the old joints: they no longer match.
+        projected = Clip(**fields)
+        targets[name].parent.mkdir(parents=True, exist_ok=True)
+        d = fields["meta"]["projection"]
+        wrote(projected.save(targets[name]),
+              f"penetration {d['penetration_before_m'] * 100:.1f} -> {d['penetration_after_m'] * 100:.1f} cm, "
+              f"ground {d['ground_before_mm']:.1f} -> {d['ground_after_mm']:.1f} mm, skate {d['skate_before_mm']:.1f} "
+              f"-> {d['skate_after_mm']:.1f} mm, bone-length std {d['bone_length_std_max_mm']:.2g} mm")
+        done += 1
     report_bad_items(bad, done, args.inputs, "projected")
     if bad:
         print(f"projected {done} of {done + len(bad)} item(s); {len(bad)} bad", file=sys.stderr)

@@ -103,11 +103,15 @@ class JointSpaceEdit:
     def change(self, b: int, features: np.ndarray, joints: np.ndarray, k: int, t: int) -> np.ndarray | None:
         raise NotImplementedError
 
+    @staticmethod
+    def joints_of(sample: np.ndarray) -> np.ndarray:
+        """The joints ``(2, T, 22, 3)`` (float64) that ``change`` is given for one sample's features."""
+        return features_to_joints(sample).astype(np.float64)
+
     def changes(self, features: np.ndarray, k: int, t: int) -> list[np.ndarray | None]:
         """``change`` of every sample of the batch ``(B, 2, T, 262)``, in order (a subclass may
         run them side by side)."""
-        return [self.change(b, features[b], features_to_joints(features[b]).astype(np.float64), k, t)
-                for b in range(features.shape[0])]
+        return [self.change(b, features[b], self.joints_of(features[b]), k, t) for b in range(features.shape[0])]
 
     def __call__(self, x0: torch.Tensor, k: int, t: int) -> torch.Tensor:
         if not self.active(k):

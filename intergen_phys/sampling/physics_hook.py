@@ -18,7 +18,6 @@ import numpy as np
 from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.layout import CONTACT
 from intergen_phys.motion.normalizer import Normalizer
-from intergen_phys.motion.representation import features_to_joints
 from intergen_phys.motion.skeleton import FPS
 from intergen_phys.sampling.joint_edit import JointSpaceEdit
 from intergen_phys.sampling.projection import Projection, project_step
@@ -81,7 +80,7 @@ class ProjectionHook(JointSpaceEdit):
     def changes(self, features: np.ndarray, k: int, t: int) -> list[np.ndarray | None]:
         if self.pool is None or features.shape[0] < 2:
             return super().changes(features, k, t)
-        joints = [features_to_joints(f).astype(np.float64) for f in features]
+        joints = [self.joints_of(f) for f in features]
         futures = [self.pool.submit(project_step, *self._job(f, j, k)) for f, j in zip(features, joints)]
         try:
             outcomes = [future.result() for future in futures]
