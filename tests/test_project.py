@@ -272,7 +272,10 @@ def test_a_short_flight_is_kept_and_a_long_one_is_grounded():
     flight = slice(20, 20 + allowance - 2)
     short = project(hop(allowance - 2), fps).joints
     assert short[0, flight, :, 1].min() > 0.09  # kept in the air: a flight within the allowance
-    assert np.abs(short[0, flight, :, 1] - hop(allowance - 2)[0, flight, :, 1]).max() < 1e-3
+    # Heights kept (the legs aside: feet let go at take-off still catch up horizontally, their
+    # knees following by IK, which moves them by a millimetre vertically).
+    body = [j for j in range(22) if j not in (4, 5, 7, 8, 10, 11)]
+    assert np.abs(short[0, flight][:, body, 1] - hop(allowance - 2)[0, flight][:, body, 1]).max() < 1e-3
     long = project(hop(allowance + 8), fps).joints
     assert long[0, 20:20 + allowance + 8, :, 1].min() < 0.01  # grounded: too long for a flight
 
@@ -562,3 +565,63 @@ def test_a_projection_worker_that_dies_is_one_error_line():
     with pytest.raises(IntergenPhysError, match="projection worker process died at DDIM step 1.*--threads 1"):
         hook.changes(np.zeros((2, 2, 4, 262)), k=1, t=0)
     assert pool.stopped == 1
+
+
+def slide_then_swing(slide_frames=30, swing_frames=20):
+    """One standing person whose left foot slides forward on the floor at 0.3 m/s (a planted foot
+    the model lets skate) for ``slide_frames``, then lifts 6 cm over 3 frames and swings on at
+    the same speed, ``(1, T, 22, 3)``."""
+    frames = slide_frames + swing_frames
+    clip = standing(frames)
+    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, 0.01])
+    lift = np.clip(np.arange(frames) - slide_frames + 1, 0, 3)[:, None] * np.array([0.0, 0.02, 0.0])
+    clip[:, [7, 10]] += (drag + lift)[:, None]
+    clip[:, 4] += (drag + lift) / 2
+    return clip[None]
+
+
+def _fastest_foot(joints, fps=30.0):
+    return float(np.linalg.norm(np.diff(joints[:, :, [7, 8, 10, 11]], axis=1), axis=-1).max() * fps)
+
+
+def test_a_released_foot_catches_up_without_popping():
+    """The pinned foot is 29 cm behind the clip's when its contact ends: it returns at most
+    ``release_speed_mps`` faster than the clip's foot moves, instead of snapping there (the
+    pass used to blend it back over 2 frames: a pop several times the clip's fastest foot)."""
+    clip = slide_then_swing()
+    params = ProjectionParams()
+    out = project(clip, 30.0, params).joints
+    toe = out[0, :, 10]
+    assert np.abs(toe[:30, [0, 2]] - toe[0, [0, 2]]).max() < 1e-6  # held while it slides
+    assert _fastest_foot(out) <= _fastest_foot(clip) + params.release_speed_mps + 1e-6
+    behind = np.linalg.norm(toe[:, [0, 2]] - clip[0, :, 10][:, [0, 2]], axis=-1)
+    assert behind[29] > 0.25 and behind[-1] < 1e-6  # and it does get back (1.5 m/s: in 6 frames)
+    snapping = project(clip, 30.0, ProjectionParams(release_speed_mps=100.0)).joints
+    assert _fastest_foot(snapping) > 3 * _fastest_foot(clip)  # what the limit prevents
+
+
+def test_a_landing_foot_is_eased_into_its_contact():
+    """The ``ease_in_frames`` before a contact move the landing toe toward where it will be held
+    (2/3 and 1/3 of the way in the last two frames before it, as far as the leg reaches), so it
+    does not slide into it; without them the toe lands as the clip has it."""
+    frames, lands = 12, 6
+    landing = standing(frames)
+    landing[:, [7, 10], 1] += 0.10  # labelled, and above any contact by geometry (and the leg reaches)
+    drag = np.minimum(np.arange(frames), lands)[:, None] * np.array([0.0, 0.0, 0.03])
+    landing[:, [7, 10]] += drag[:, None]
+    landing[:, 4] += drag / 2
+    labels = np.zeros((1, frames, 2), dtype=bool)
+    labels[0, lands:, 0] = True
+    anchor = landing[lands, 10, 2]
+    short = anchor - landing[:, 10, 2]  # how far the clip's toe is from where it lands
+    for ease in (2, 0):
+        params = ProjectionParams(fix_ground=False, iterations=1, ease_in_frames=ease)
+        toe = project(landing[None], 30.0, params, contacts=labels).joints[0, :, 10, 2]
+        left = anchor - toe
+        assert np.abs(toe[:lands - 2] - landing[:lands - 2, 10, 2]).max() < 1e-9  # earlier: the clip's
+        assert np.abs(left[lands:]).max() < 1e-9  # held from the contact on
+        if ease:
+            assert (left[lands - 2:lands] < 0.7 * short[lands - 2:lands]).all()
+            assert (left[lands - 2:lands] > 0).all()  # approaching, not overshooting
+        else:
+            assert np.abs(left[lands - 2:lands] - short[lands - 2:lands]).max() < 1e-9

@@ -21,9 +21,11 @@
   3. **Foot skating** - during each detected contact (toe joint below ``contact_height_m``
      and slower than ``contact_speed_mps``; or within ``planted_height_m`` of the floor and
      slower than ``planted_speed_mps``, a foot on the ground that slides; or the clip's
-     contact labels when given) the
-     toe and ankle are pinned horizontally to where the contact began, blended in and out
-     over ``pin_blend_frames``, as far as the leg reaches; the knee follows by two-bone IK
+     contact labels when given) the toe and ankle are held horizontally where they are when
+     the contact begins (eased toward that spot over the ``ease_in_frames`` before it) and,
+     when it ends, returned to the clip's toe at most ``release_speed_mps`` faster than the
+     clip's toe moves (:class:`.pins.FootPins`: a foot the clip slides during the contact
+     does not snap back after it), as far as the leg reaches; the knee follows by two-bone IK
      with the clip's own thigh and shin lengths.
 
   Whole-person translations, pinned feet moved as one piece and two-bone IK keep every bone
@@ -61,6 +63,7 @@ from intergen_phys.motion.skeleton import ANKLES, FPS, HIPS, KNEES, TOES, bone_l
 from intergen_phys.physics.frame import to_yup
 from intergen_phys.physics.ground import lowest_points
 from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration
+from intergen_phys.physics.pins import FootPins
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.rigid import RigidParams
 from intergen_phys.physics.rigid import solve as rigid_solve
@@ -89,7 +92,14 @@ class ProjectionParams:
     # and must not slide (it catches feet that skate, which a speed test would let through).
     planted_height_m: float = 0.02
     planted_speed_mps: float = 2.0
-    pin_blend_frames: int = 2
+    # A toe let go after a contact returns to the clip's toe at most this much faster than the
+    # clip's toe moves (m/s), so it does not snap there (the rigid solve's catch_up_mps). 1.5, not
+    # the rigid solve's 0.5: in sampling, slower releases kept feet behind long enough for the
+    # network to answer with gliding feet (skate flag on 11 of 64 samples at 0.5, 5 at 1.5).
+    release_speed_mps: float = 1.5
+    # Frames before a contact in which the landing toe is moved toward where it will be held
+    # (2/3, 1/3 of the way): it does not slide into its contact.
+    ease_in_frames: int = 2
     fix_penetration: bool = True
     fix_ground: bool = True
     fix_skate: bool = True
@@ -327,46 +337,38 @@ def _two_bone_knee(hip: np.ndarray, ankle: np.ndarray, knee_hint: np.ndarray, th
     return hip + axis * along + forward * height
 
 
-def _pin_feet(joints: np.ndarray, contact: np.ndarray, params: ProjectionParams,
+def _pin_feet(joints: np.ndarray, contact: np.ndarray, fps: float, params: ProjectionParams,
               movable: tuple[bool, ...]) -> np.ndarray:
-    """Hold each toe (and its ankle) still during its contact runs; knees by two-bone IK."""
+    """Hold each toe (and its ankle) still horizontally during its contact runs, where it is
+    shown when the run begins, and let it go at most ``release_speed_mps`` faster than the clip's
+    toe moves (:class:`.pins.FootPins`); knees by two-bone IK, as far as the leg reaches."""
     out = joints.copy()
-    frames = joints.shape[1]
+    persons, frames = joints.shape[:2]
     lengths = bone_lengths(joints)  # (P, T, 21); BONES order: index j-1 is the bone into joint j
-    for p in (p for p in range(joints.shape[0]) if movable[p]):
+    pins = FootPins(persons, params.release_speed_mps, fps, dims=2)
+    horizontal = [0, 2]
+    for p in (p for p in range(persons) if movable[p]):
         for side in range(2):
             toe, ankle, knee, hip = TOES[side], ANKLES[side], KNEES[side], HIPS[side]
-            delta = np.zeros((frames, 3))
-            weight = np.zeros(frames)
-            on = contact[p, :, side]
-            t = 0
-            while t < frames:
-                if not on[t]:
-                    t += 1
-                    continue
-                start = t
-                while t < frames and on[t]:
-                    t += 1
-                anchor = joints[p, start, toe, [0, 2]]
-                delta[start:t][:, [0, 2]] = anchor - joints[p, start:t, toe][:, [0, 2]]
-                weight[start:t] = 1.0
-                for k in range(1, params.pin_blend_frames + 1):  # ease out after the run
-                    if t - 1 + k < frames and not on[t - 1 + k]:
-                        w = 1 - k / (params.pin_blend_frames + 1)
-                        if w > weight[t - 1 + k]:
-                            weight[t - 1 + k] = w
-                            delta[t - 1 + k, [0, 2]] = anchor - joints[p, t - 1 + k, toe, [0, 2]]
-                for k in range(1, params.pin_blend_frames + 1):  # ease in before the run
-                    if start - k >= 0 and not on[start - k]:
-                        w = 1 - k / (params.pin_blend_frames + 1)
-                        if w > weight[start - k]:
-                            weight[start - k] = w
-                            delta[start - k, [0, 2]] = anchor - joints[p, start - k, toe, [0, 2]]
-            moved = weight > 0
+            if not contact[p, :, side].any():
+                continue
+            shift = np.zeros((frames, 3))
+            for t in range(frames):
+                clip_toe = joints[p, t, toe, horizontal]
+                where, weight = pins.target(p, side, bool(contact[p, t, side]), pins.shown(p, side, clip_toe),
+                                            clip_toe)
+                shift[t, horizontal] = (where - clip_toe) * weight
+                if contact[p, t, side] and (t == 0 or not contact[p, t - 1, side]):
+                    for k in range(1, params.ease_in_frames + 1):  # ease in: slow the landing
+                        if t - k < 0 or contact[p, t - k, side]:
+                            break
+                        w = 1 - k / (params.ease_in_frames + 1)
+                        toward = where - joints[p, t - k, toe, horizontal]
+                        shift[t - k, horizontal] = (1 - w) * shift[t - k, horizontal] + w * toward
+            moved = np.abs(shift).sum(-1) > 0
             if not moved.any():
                 continue
             thigh, shin = lengths[p, :, knee - 1], lengths[p, :, ankle - 1]
-            shift = delta * weight[:, None]
             shift *= _reachable_fraction(out[p, :, hip], out[p, :, ankle], shift, (thigh + shin) * 0.9999)[:, None]
             new_ankle = out[p, :, ankle] + shift
             new_knee = _two_bone_knee(out[p, :, hip], new_ankle, out[p, :, knee], thigh, shin)
@@ -459,7 +461,7 @@ def _kinematic(joints: np.ndarray, fps: float, params: ProjectionParams, scene: 
             contact = toe_contacts(out, fps, params) | _on_the_ground(out, fps, params)
             if contacts is not None:
                 contact |= contacts
-            out = _pin_feet(out, contact, params, movable)
+            out = _pin_feet(out, contact, fps, params, movable)
         if separate and params.fix_penetration and joints.shape[0] == 2:
             out = _separate(out, params, scene, movable)
     return out

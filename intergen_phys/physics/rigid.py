@@ -16,7 +16,8 @@ roots and joint angles to
   closed), its body is held over the floor where the solved toe was when the contact began
   (``planted_cost``);
   released, its target returns to the clip's toe at most ``catch_up_mps`` faster than that toe
-  moves, so a foot leaving a pin does not snap;
+  moves, so a foot leaving a pin does not snap (:class:`.pins.FootPins`, the kinematic
+  strength's rule too);
 
 subject to (mink limits):
 
@@ -47,6 +48,7 @@ from mink.limits.limit import Constraint
 
 from intergen_phys.motion.skeleton import ANKLES, JOINT_NAMES, NUM_JOINTS, TOES, WRISTS
 from intergen_phys.physics.frame import to_zup
+from intergen_phys.physics.pins import FootPins
 from intergen_phys.physics.retarget import joints_from_bodies, retarget
 from intergen_phys.physics.scene import HAND_SEGMENTS, PREFIXES, Scene
 
@@ -239,39 +241,6 @@ def fill_gaps(contact: np.ndarray, longest: int) -> np.ndarray:
     return out
 
 
-class _Pins:
-    """The planted toes, decided while solving: a contact holds its toe over the floor where the
-    *solved* toe was when it began (at the clip's toe height, never under the floor), so
-    consecutive contacts never jump; when it ends,
-    the target returns to the clip's toe at most ``catch_up_mps`` faster than the clip's own
-    toe moves, so a released foot does not snap."""
-
-    def __init__(self, persons: int, catch_up_mps: float, fps: float):
-        self.anchor: list[list[np.ndarray | None]] = [[None, None] for _ in range(persons)]
-        self.offset = np.zeros((persons, 2, 3))
-        self.step = catch_up_mps / fps
-
-    def target(self, person: int, side: int, in_contact: bool, solved_toe: np.ndarray,
-               clip_toe: np.ndarray) -> tuple[np.ndarray, float]:
-        """The toe's target (Z-up) and the pin's weight (0 or 1) in this frame."""
-        anchor = self.anchor[person][side]
-        if in_contact:
-            if anchor is None:  # over the floor where the solved toe is, at the clip's height
-                anchor = np.array([solved_toe[0], solved_toe[1], max(clip_toe[2], 0.0)])
-                self.anchor[person][side] = anchor
-            return anchor, 1.0
-        if anchor is not None:  # released: glide back from where it was held
-            self.offset[person, side] = anchor - clip_toe
-            self.anchor[person][side] = None
-        offset = self.offset[person, side]
-        size = float(np.linalg.norm(offset))
-        if size <= 1e-3:
-            self.offset[person, side] = 0.0
-            return clip_toe, 0.0
-        offset *= max(size - self.step, 0.0) / size
-        return clip_toe + offset, 1.0
-
-
 def _geom_names(scene: Scene, person: int, hands: bool) -> list[str]:
     names = [n for g, n in enumerate(scene.geom_names) if scene.geom_person[g] == person]
     return names if hands else [n for n in names if n[2:] not in HAND_SEGMENTS]
@@ -378,7 +347,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     target_q = retarget(scene, joints)
     targets = to_zup(joints)  # (P, T, 22, 3)
     contact = fill_gaps(contact, params.contact_gap_frames)
-    pinning = _Pins(persons, params.catch_up_mps, fps)
+    pinning = FootPins(persons, params.catch_up_mps, fps)
     planted = np.zeros((persons, frames, 2), dtype=bool)
 
     configuration = mink.Configuration(model)
@@ -433,8 +402,10 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         for p in range(persons):
             for side in range(2):
                 solved = configuration.data.xpos[scene.joint_body[p, TOES[side]]]
-                where, weight = pinning.target(p, side, bool(contact[p, t, side]) and movable[p], solved,
-                                               targets[p, t, TOES[side]])
+                clip_toe = targets[p, t, TOES[side]]
+                # held over the floor where the solved toe is, at the clip's height
+                hold_at = np.array([solved[0], solved[1], max(clip_toe[2], 0.0)])
+                where, weight = pinning.target(p, side, bool(contact[p, t, side]) and movable[p], hold_at, clip_toe)
                 planted[p, t, side] = weight > 0
                 slot = persons * NUM_JOINTS + 2 * p + side
                 positions.targets[slot] = where
