@@ -47,6 +47,11 @@ RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", 
         ("end4", "rigid", "rigid"), ("end1", "rigid", "rigid")]
 
 
+def fastest_foot_mps(joints: np.ndarray, fps: float) -> float:
+    """The fastest frame-to-frame move of any foot joint (ankles, toes) of ``joints`` (P, T, 22, 3), m/s."""
+    return float(np.linalg.norm(np.diff(joints[:, :, [7, 8, 10, 11]], axis=1), axis=-1).max() * fps)
+
+
 def run_name(schedule: str, strength: str, finish: str) -> str:
     """A row's name: the schedule, the strength where not kinematic, "no finish" where left out."""
     name = schedule if strength == STRENGTHS[0] else f"{schedule} {strength}"
@@ -64,6 +69,7 @@ def main() -> None:
     parser.add_argument("--out", default="out/eval_projection")
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--cmu", default=str(Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"))
+    parser.add_argument("--seeds", type=int, default=SEEDS, help=f"seeds per prompt (default {SEEDS})")
     parser.add_argument("--runs", nargs="+", metavar="NAME",
                         help="only these rows (e.g. 'end4' 'end4 no finish'); plain sampling always runs, for "
                              "the wall-time ratio")
@@ -76,6 +82,7 @@ def main() -> None:
     sampler = Sampler.from_checkpoint()
     sampler.projection_workers = torch.get_num_threads()  # as `sample --threads N` does
     rows = {}
+    plain_feet = None  # each plain sample's fastest foot, for the same noise projected
     for schedule, strength, finish in RUNS:
         name = run_name(schedule, strength, finish)
         if args.runs and name != "none" and name not in args.runs:
@@ -83,7 +90,7 @@ def main() -> None:
         params = ProjectionParams(strength=strength)
         began = time.perf_counter()
         clips = []
-        for seed in range(SEEDS):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
+        for seed in range(args.seeds):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
             clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, batch_size=8,
                                     projection=None if schedule == "none" else Projection(schedule, params,
                                                                                           finish=finish))
@@ -95,9 +102,12 @@ def main() -> None:
         displacement = [np.mean([s["mean_displacement_m"] for s in c.meta["projection"]["steps"]])
                         for c in clips if "projection" in c.meta]
         row["mean_displacement_m"] = float(np.mean(displacement)) if displacement else 0.0
-        # Feet that pop: the fastest frame-to-frame foot joint (ankle, toe) speed, m/s.
-        row["foot_speed_max_mps"] = float(max(np.linalg.norm(np.diff(c.joints[:, :, [7, 8, 10, 11]], axis=1),
-                                                             axis=-1).max() * c.fps for c in clips))
+        # Feet that pop: the fastest frame-to-frame foot joint (ankle, toe) speed, m/s, of all clips,
+        # and how many samples have a foot faster than the plain sample of the same noise has anywhere.
+        feet = np.array([fastest_foot_mps(c.joints, c.fps) for c in clips])
+        plain_feet = feet if plain_feet is None else plain_feet
+        row["foot_speed_max_mps"] = float(feet.max())
+        row["feet_faster_than_plain"] = int((feet > plain_feet + 1e-6).sum())
         row["seconds"] = seconds
         row["clips"] = len(clips)
         if strength == "simulation":
@@ -130,18 +140,19 @@ def main() -> None:
     real = shipped_baseline()
     real_row = {k: (reference(k) or {}).get("mean") for k in METRICS}
     real_rates = {a: len(real["real_clips_flagged"].get(a, [])) / real["clips"] for a in RATES}
-    lines = [f"Demo checkpoint, {len(PROMPTS)} prompts x {SEEDS} seeds = {len(PROMPTS) * SEEDS} clips of "
+    lines = [f"Demo checkpoint, {len(PROMPTS)} prompts x {args.seeds} seeds = {len(PROMPTS) * args.seeds} clips of "
              f"{args.frames} frames per row (scripts/eval_projection.py, one run).", "",
-             "| schedule | " + " | ".join(METRICS) + " | max foot speed (m/s) | mean displacement (m) "
-             "| wall time vs plain |",
-             "|---" * (len(METRICS) + 4) + "|"]
+             "| schedule | " + " | ".join(METRICS) + " | max foot speed (m/s) | samples with a foot faster than "
+             "plain's | mean displacement (m) | wall time vs plain |",
+             "|---" * (len(METRICS) + 5) + "|"]
     for name, row in rows.items():
         lines.append(f"| {name} | " + " | ".join(f"{row[k]:.4f}" for k in METRICS)
-                     + f" | {row['foot_speed_max_mps']:.2f} | {row['mean_displacement_m']:.4f} "
+                     + f" | {row['foot_speed_max_mps']:.2f} | {row['feet_faster_than_plain']}/{row['clips']} "
+                       f"| {row['mean_displacement_m']:.4f} "
                        f"| {row['wall_time_vs_plain']:.2f}x |")
     lines.append(f"| real capture (CMU, {real['clips']} clips) | "
                  + " | ".join("-" if real_row[k] is None else f"{real_row[k]:.4f}" for k in METRICS)
-                 + " | - | - | - |")
+                 + " | - | - | - | - |")
     lines += ["", "Fraction of clips flagged by the calibrated audit (thresholds from real capture):", "",
               "| schedule | " + " | ".join(RATES) + " |", "|---" * (len(RATES) + 1) + "|"]
     for name, row in rows.items():
@@ -160,7 +171,7 @@ def main() -> None:
     table = "\n".join(lines) + "\n"
     atomic_write_text(out / "table.md", table)
     atomic_write_text(out / "results.json", json.dumps({"rows": rows, "captured": captured,
-                                                        "prompts": PROMPTS, "seeds": SEEDS,
+                                                        "prompts": PROMPTS, "seeds": args.seeds,
                                                         "frames": args.frames}, indent=1) + "\n")
     print(table)
 
