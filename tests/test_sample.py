@@ -240,3 +240,33 @@ def test_dpm_solver_samples_are_deterministic_and_move_with_the_solver(tiny_chec
     assert np.abs(a.joints - ddim.joints).max() > 1e-4 and a.meta["solver"] == "dpm++2m"
     with pytest.raises(IntergenPhysError, match="solver"):
         sampler.sample(["wave"], frames=16, steps=6, solver="heun")
+
+
+def test_the_time_estimate_counts_the_projection(tiny_checkpoint, monkeypatch):
+    """Each strength is timed once on the probe pair and scaled by the frames; the estimate adds
+    every scheduled step and the finish per sample, a batch's samples side by side on the
+    projection workers."""
+    from intergen_phys.physics import project as project_module
+    from intergen_phys.sampling import sampler as sampler_module
+
+    timed = []
+    monkeypatch.setattr(project_module, "project", lambda joints, fps, params: timed.append(params.strength))
+    clock = iter(np.arange(0.0, 1000.0, 1.0))  # every call to the clock 1 s later: each timing reads 1 s
+    monkeypatch.setattr(sampler_module.time, "perf_counter", lambda: float(next(clock)))
+    seconds = Sampler.projection_seconds
+    probe = sampler_module.PROBE_FRAMES
+    assert seconds(Projection("end4"), 2 * probe) == 4 * 2 + 2 and timed == ["kinematic", "rigid"]
+    assert seconds(Projection("end4", finish="none"), probe) == 4
+    assert seconds(Projection("steps:1,10", ProjectionParams(strength="rigid")), probe) == 2  # no finish added
+    monkeypatch.undo()
+
+    sampler = Sampler.from_checkpoint(tiny_checkpoint)
+    sampler.net = lambda x, t, cond: None  # the network's own timing (about 0 s here) is not the point
+    monkeypatch.setattr(Sampler, "projection_seconds", staticmethod(lambda projection, frames, steps=50: 3.0))
+    for workers, rounds in ((1, 8), (3, 3), (8, 1)):  # 8 samples in one batch: ceil(8 / workers) rounds
+        sampler.projection_workers = workers
+        assert sampler.estimate_seconds(8, 20, steps=10) < 0.1
+        assert abs(sampler.estimate_seconds(8, 20, steps=10, projection=Projection("end4")) - 3.0 * rounds) < 0.1
+    sampler.projection_workers = 2  # a long clip: one sample per batch, 3 windows of 120 frames (30 overlap)
+    assert abs(sampler.estimate_seconds(2, 300, steps=10, window=120, overlap=30,
+                                        projection=Projection("end4")) - 3.0 * 2 * 3) < 0.1

@@ -204,10 +204,11 @@ def sample(args: argparse.Namespace) -> int:
     # Timing one network call is only worth it where the loops make many (a 50-step clip and up).
     many = len(texts) * steps >= ESTIMATE_FROM_CALLS or frames > sampler.window
     estimate = sampler.estimate_seconds(len(texts), frames, steps, args.batch_size, args.window,
-                                        args.overlap) if many else 0.0
+                                        args.overlap, projection=projection) if many else 0.0
     if estimate > ESTIMATE_ABOVE_S:
+        projected = f", projected {projection.schedule}" if projection is not None else ""
         print(f"estimated sampling time: about {estimate / 60:.1f} min ({len(texts)} clip(s) of {frames} frames, "
-              f"{steps} {solver} steps; Ctrl-C keeps the clips already written)", file=sys.stderr)
+              f"{steps} {solver} steps{projected}; Ctrl-C keeps the clips already written)", file=sys.stderr)
     def long_clips(entries_of):
         for i, entries in enumerate(entries_of):
             try:

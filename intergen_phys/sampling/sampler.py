@@ -38,6 +38,9 @@ from intergen_phys.sampling.projection import Projection
 from intergen_phys.text import TextEncoder, build_text_encoder, check_prompts
 from intergen_phys.workers import WorkerPool
 
+#: Frames of the synthetic pair on which :meth:`Sampler.projection_seconds` times a projection.
+PROBE_FRAMES = 30
+
 DEMO_CHECKPOINT = "demo.pt"
 OFFICIAL_WINDOW = 300  # frames: the official max_gt_length
 
@@ -195,18 +198,26 @@ class Sampler:
         return joints, world, plan, hook, (time.perf_counter() - began) / len(prompts)
 
     def estimate_seconds(self, clips: int, frames: int, steps: int = 50, batch_size: int = 8,
-                         window: int | None = None, overlap: int | None = None) -> float:
+                         window: int | None = None, overlap: int | None = None,
+                         projection: Projection | None = None) -> float:
         """About how long sampling ``clips`` clips of ``frames`` frames takes here (s): one guided
-        network call timed on this machine, times the calls the DDIM loops make (projection and
-        controls not counted)."""
+        network call timed on this machine, times the calls the DDIM loops make, plus, with a
+        ``projection``, its scheduled steps and finish per sample and window
+        (:meth:`projection_seconds`), a batch's samples side by side on
+        :attr:`projection_workers` (controls not counted)."""
         window = min(window or self.window, self.window)
         if frames > window:
             overlap = window // 4 if overlap is None else overlap
             windows = 1 + -(-(frames - window) // max(window - overlap, 1))
             calls, length, batch = clips * windows * steps, window, 1
         else:
-            batch = min(batch_size, clips)
+            windows, batch = 1, min(batch_size, clips)
             calls, length = -(-clips // batch) * steps, frames
+        projecting = 0.0
+        if projection is not None and projection.step_indices(steps):
+            side_by_side = max(min(int(self.projection_workers), batch), 1)
+            batches = -(-clips // batch) * windows
+            projecting = batches * -(-batch // side_by_side) * self.projection_seconds(projection, length, steps)
         x = torch.zeros(2 * batch, length, 2 * FEATURE_DIM, device=self.device)
         t = torch.zeros(2 * batch, dtype=torch.long, device=self.device)
         cond = torch.zeros(2 * batch, self.loaded.config.text_dim, device=self.device)
@@ -214,7 +225,28 @@ class Sampler:
             self.net(x, t, cond)  # warm-up: the first call allocates
             began = time.perf_counter()
             self.net(x, t, cond)
-        return calls * (time.perf_counter() - began)
+        return calls * (time.perf_counter() - began) + projecting
+
+    @staticmethod
+    def projection_seconds(projection: Projection, frames: int, steps: int = 50) -> float:
+        """About how long ``projection`` takes for one sample of ``frames`` frames in ``steps``
+        DDIM steps (s): each strength timed here once on a synthetic pair walking side by side
+        (:data:`PROBE_FRAMES` frames), scaled by the frames (the passes and the rigid solve work
+        frame by frame), times the scheduled steps, plus the finish."""
+        from intergen_phys.data.synthetic import walk
+        from intergen_phys.physics.project import project
+
+        pair = np.stack([walk(PROBE_FRAMES), walk(PROBE_FRAMES, start=(1.0, 0.0), phase=np.pi)]).astype(np.float64)
+
+        def timed(params) -> float:
+            began = time.perf_counter()
+            project(pair, FPS, params)
+            return (time.perf_counter() - began) * frames / PROBE_FRAMES
+
+        total = len(projection.step_indices(steps)) * timed(projection.params)
+        if projection.finishes_rigid:
+            total += timed(replace(projection.params, strength="rigid"))
+        return total
 
     def _meta(self, seed: int, steps: int, guidance: float, seconds: float, solver: str) -> dict:
         return {"source": "intergen-phys sample", "seed": seed, "steps": steps, "solver": solver, "guidance": guidance,
