@@ -20,6 +20,7 @@ import numpy as np
 
 from intergen_phys.audit import audit_clip
 from intergen_phys.fileio import atomic_write_text
+from intergen_phys.motion.skeleton import fastest_foot_mps
 from intergen_phys.physics.metrics import ARTIFACTS
 from intergen_phys.physics.project import STRENGTHS, ProjectionParams, project
 from intergen_phys.sampling.projection import Projection
@@ -45,11 +46,6 @@ SEEDS = 4
 RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", "kinematic", "none"),
         ("end8", "kinematic", "none"), ("every10", "kinematic", "none"), ("end4", "simulation", "none"),
         ("end4", "rigid", "rigid"), ("end1", "rigid", "rigid")]
-
-
-def fastest_foot_mps(joints: np.ndarray, fps: float) -> float:
-    """The fastest frame-to-frame move of any foot joint (ankles, toes) of ``joints`` (P, T, 22, 3), m/s."""
-    return float(np.linalg.norm(np.diff(joints[:, :, [7, 8, 10, 11]], axis=1), axis=-1).max() * fps)
 
 
 def run_name(schedule: str, strength: str, finish: str) -> str:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from intergen_phys.errors import IntergenPhysError, ParameterError
-from intergen_phys.motion.skeleton import bone_lengths, rest_pose
+from intergen_phys.motion.skeleton import bone_lengths, fastest_foot_mps, rest_pose
 from intergen_phys.physics.metrics import measure
 from intergen_phys.physics.project import ProjectionParams, project
 from intergen_phys.sampling.projection import parse_schedule
@@ -580,10 +580,6 @@ def slide_then_swing(slide_frames=30, swing_frames=20):
     return clip[None]
 
 
-def _fastest_foot(joints, fps=30.0):
-    return float(np.linalg.norm(np.diff(joints[:, :, [7, 8, 10, 11]], axis=1), axis=-1).max() * fps)
-
-
 def test_a_released_foot_catches_up_without_popping():
     """The pinned foot is 29 cm behind the clip's when its contact ends: it returns at most
     ``release_speed_mps`` faster than the clip's foot moves, instead of snapping there (the
@@ -593,11 +589,11 @@ def test_a_released_foot_catches_up_without_popping():
     out = project(clip, 30.0, params).joints
     toe = out[0, :, 10]
     assert np.abs(toe[:30, [0, 2]] - toe[0, [0, 2]]).max() < 1e-6  # held while it slides
-    assert _fastest_foot(out) <= _fastest_foot(clip) + params.release_speed_mps + 1e-6
+    assert fastest_foot_mps(out) <= fastest_foot_mps(clip) + params.release_speed_mps + 1e-6
     behind = np.linalg.norm(toe[:, [0, 2]] - clip[0, :, 10][:, [0, 2]], axis=-1)
     assert behind[29] > 0.25 and behind[-1] < 1e-6  # and it does get back (1.5 m/s: in 6 frames)
     snapping = project(clip, 30.0, ProjectionParams(release_speed_mps=100.0)).joints
-    assert _fastest_foot(snapping) > 3 * _fastest_foot(clip)  # what the limit prevents
+    assert fastest_foot_mps(snapping) > 3 * fastest_foot_mps(clip)  # what the limit prevents
 
 
 def test_a_landing_foot_is_eased_into_its_contact():

@@ -9,7 +9,7 @@ from conftest import CMU, need
 from intergen_phys.audit.plant import stretch
 from intergen_phys.data.synthetic import walk
 from intergen_phys.errors import IntergenPhysError
-from intergen_phys.motion.skeleton import bone_lengths, rest_pose
+from intergen_phys.motion.skeleton import bone_lengths, fastest_foot_mps, rest_pose
 from intergen_phys.physics.metrics import measure
 from intergen_phys.physics.project import ProjectionParams, project
 from intergen_phys.physics.rigid import fill_gaps
@@ -22,11 +22,6 @@ def _standing(frames=12, offset=(0.0, 0.0, 0.0)):
     pose = rest_pose()
     pose[:, 1] -= pose[:, 1].min()
     return np.repeat((pose + np.asarray(offset))[None], frames, axis=0)
-
-
-def _foot_speed_max(joints):
-    feet = joints[:, :, [7, 8, 10, 11]]
-    return float(np.linalg.norm(np.diff(feet, axis=1), axis=-1).max() * FPS)
 
 
 def test_a_stretched_input_comes_out_rigid():
@@ -176,7 +171,7 @@ def test_feet_do_not_pop_on_a_walk():
     result = project(one, FPS, RIGID).joints
     # Not above the clip's fastest foot by more than 5 % (measured 3 %: the ankle, turned to the
     # audit's own foot orientation while its toe is held); a pin released does not snap.
-    assert _foot_speed_max(result) <= 1.05 * _foot_speed_max(one)
+    assert fastest_foot_mps(result, FPS) <= 1.05 * fastest_foot_mps(one, FPS)
 
 
 def test_real_contact_is_kept_on_the_real_handshake():

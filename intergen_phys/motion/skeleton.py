@@ -99,6 +99,13 @@ def bone_lengths(joints: np.ndarray) -> np.ndarray:
     return np.linalg.norm(joints[..., children, :] - joints[..., parents, :], axis=-1)
 
 
+def fastest_foot_mps(joints: np.ndarray, fps: float = FPS) -> float:
+    """The fastest frame-to-frame move (m/s) of any foot joint (ankles, toes: ``FOOT_JOINTS``) of
+    joints ``(P, T, 22, 3)``, any person, any frame: where a foot pops."""
+    feet = np.asarray(joints)[:, :, list(FOOT_JOINTS)]
+    return float(np.linalg.norm(np.diff(feet, axis=1), axis=-1).max() * fps)
+
+
 def with_bone_lengths(joints: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """Joints ``(..., 22, 3)`` rebuilt from the root along their own bone directions with bone
     lengths ``lengths`` ``(..., 21)`` (m, ``BONES`` order): the root stays, every bone keeps

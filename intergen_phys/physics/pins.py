@@ -28,22 +28,18 @@ class FootPins:
         self.offset = np.zeros((persons, 2, dims))  # shown minus clip, while letting go
         self.step = catch_up_mps / fps  # m per frame
 
-    def shown(self, person: int, side: int, clip_toe: np.ndarray) -> np.ndarray:
-        """Where the toe is shown this frame if it is not (or no longer) held: the clip's toe plus
-        what is left of the offset a released pin had (before this frame's shrinking)."""
-        anchor = self.anchor[person][side]
-        return anchor.copy() if anchor is not None else clip_toe + self.offset[person, side]
-
-    def target(self, person: int, side: int, in_contact: bool, hold_at: np.ndarray,
-               clip_toe: np.ndarray) -> tuple[np.ndarray, float]:
+    def target(self, person: int, side: int, in_contact: bool, clip_toe: np.ndarray,
+               hold_at: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """The toe's target this frame and the pin's weight (1 while held or letting go, else 0).
 
-        ``hold_at`` is where to hold the toe should a contact begin this frame (the caller's
-        shown toe, adjusted as it needs: the rigid solve keeps it over the floor)."""
+        ``hold_at`` is where to hold the toe should a contact begin this frame; by default where it
+        is shown (the clip's toe plus what is left of an earlier release's offset); the rigid solve
+        gives its solved toe, kept over the floor."""
         anchor = self.anchor[person][side]
         if in_contact:
             if anchor is None:
-                anchor = np.array(hold_at, dtype=np.float64)
+                shown = clip_toe + self.offset[person, side] if hold_at is None else hold_at
+                anchor = np.array(shown, dtype=np.float64)
                 self.anchor[person][side] = anchor
             return anchor.copy(), 1.0
         if anchor is not None:  # released: glide back from where it was held

@@ -355,8 +355,7 @@ def _pin_feet(joints: np.ndarray, contact: np.ndarray, fps: float, params: Proje
             shift = np.zeros((frames, 3))
             for t in range(frames):
                 clip_toe = joints[p, t, toe, horizontal]
-                where, weight = pins.target(p, side, bool(contact[p, t, side]), pins.shown(p, side, clip_toe),
-                                            clip_toe)
+                where, weight = pins.target(p, side, bool(contact[p, t, side]), clip_toe)
                 shift[t, horizontal] = (where - clip_toe) * weight
                 if contact[p, t, side] and (t == 0 or not contact[p, t - 1, side]):
                     for k in range(1, params.ease_in_frames + 1):  # ease in: slow the landing

@@ -405,7 +405,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                 clip_toe = targets[p, t, TOES[side]]
                 # held over the floor where the solved toe is, at the clip's height
                 hold_at = np.array([solved[0], solved[1], max(clip_toe[2], 0.0)])
-                where, weight = pinning.target(p, side, bool(contact[p, t, side]) and movable[p], hold_at, clip_toe)
+                where, weight = pinning.target(p, side, bool(contact[p, t, side]) and movable[p], clip_toe, hold_at)
                 planted[p, t, side] = weight > 0
                 slot = persons * NUM_JOINTS + 2 * p + side
                 positions.targets[slot] = where

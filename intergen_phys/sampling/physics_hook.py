@@ -11,7 +11,6 @@ MuJoCo and the physics never imports the model: this module joins them.
 from __future__ import annotations
 
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import replace
 
 import numpy as np
 
@@ -49,7 +48,7 @@ class ProjectionHook(JointSpaceEdit):
         self.fps, self.params, self.held, self.pool = fps, projection.params, tuple(held), pool
         self.schedule = projection.step_indices(steps)
         self.finish_at = min(self.schedule) if projection.finishes_rigid and self.schedule else None
-        self.finish_params = replace(projection.params, strength="rigid")
+        self.finish_params = projection.finish_params
         self.diagnostics: dict[int, list[dict]] = {}
         self.strength = None if fixed is None or not np.any(fixed) else fixed_taper(fixed, self.FIXED_RAMP_FRAMES)
 

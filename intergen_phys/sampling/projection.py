@@ -22,7 +22,7 @@ kinematic strength grounds and unpins what the model predicts; the rigid solve k
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -53,6 +53,11 @@ class Projection:
     def finishes_rigid(self) -> bool:
         """Whether the last scheduled step adds the rigid solve (not when every step is rigid)."""
         return self.finish == "rigid" and self.params.strength != "rigid"
+
+    @property
+    def finish_params(self) -> ProjectionParams:
+        """The finish's parameters: this projection's, at the rigid strength."""
+        return replace(self.params, strength="rigid")
 
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""

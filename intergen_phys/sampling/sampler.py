@@ -245,7 +245,7 @@ class Sampler:
 
         total = len(projection.step_indices(steps)) * timed(projection.params)
         if projection.finishes_rigid:
-            total += timed(replace(projection.params, strength="rigid"))
+            total += timed(projection.finish_params)
         return total
 
     def _meta(self, seed: int, steps: int, guidance: float, seconds: float, solver: str) -> dict:
