@@ -6,8 +6,11 @@ import pytest
 from intergen_phys.errors import IntergenPhysError, ParameterError
 from intergen_phys.motion.skeleton import bone_lengths, fastest_foot_mps, rest_pose
 from intergen_phys.physics.metrics import measure
+from intergen_phys.physics.pins import Stepping
 from intergen_phys.physics.project import ProjectionParams, project
 from intergen_phys.sampling.projection import parse_schedule
+
+NO_STEPS = Stepping(lag_m=0.0)
 
 
 def standing(frames=20, offset=(0.0, 0.0, 0.0)):
@@ -258,7 +261,11 @@ def test_a_held_person_is_never_moved(strength):
 
 
 def test_a_short_flight_is_kept_and_a_long_one_is_grounded():
-    """Floating is grounded only while a foot is planted or for longer than max_flight_s (0.4 s)."""
+    """Floating is grounded only while a foot is planted or for longer than max_flight_s (0.4 s).
+    Steps off for the short flight: its body glides at 0.6 m/s on straight legs, which cannot
+    reach a step's landing ahead, so the landing is pulled back to where the leg ends and the foot
+    stalls there, which the next pass reads as planted (a limit of the kinematic pass, which moves
+    only the legs)."""
     fps, frames = 30.0, 60
     allowance = int(round(ProjectionParams().max_flight_s * fps))  # 12 frames
 
@@ -270,7 +277,7 @@ def test_a_short_flight_is_kept_and_a_long_one_is_grounded():
         return joints[None]
 
     flight = slice(20, 20 + allowance - 2)
-    short = project(hop(allowance - 2), fps).joints
+    short = project(hop(allowance - 2), fps, ProjectionParams(stepping=NO_STEPS)).joints
     assert short[0, flight, :, 1].min() > 0.09  # kept in the air: a flight within the allowance
     # Heights kept (the legs aside: feet let go at take-off still catch up horizontally, their
     # knees following by IK, which moves them by a millimetre vertically).
@@ -289,7 +296,8 @@ def test_a_floating_planted_body_is_grounded():
 
 def test_the_models_contact_labels_choose_what_is_pinned():
     """A toe skimming 2.5 cm over the floor at 0.9 m/s (neither planted, under 2 cm, nor a
-    slow contact, under 0.5 m/s) is pinned only where the model's contact labels say it touches."""
+    slow contact, under 0.5 m/s) is pinned only where the model's contact labels say it touches
+    (steps off: a pinned foot would step once the clip's toe is 20 cm on)."""
     frames = 12
     skimming = standing(frames)
     skimming[:, [7, 10], 1] += 0.025 - skimming[:, [10], 1]
@@ -300,8 +308,9 @@ def test_the_models_contact_labels_choose_what_is_pinned():
     none = np.zeros((1, frames, 2), dtype=bool)
     left = none.copy()
     left[..., 0] = True  # the model says: the left toe is planted throughout
-    free = project(skimming, 30.0, contacts=none).joints[0, :, 10]
-    pinned = project(skimming, 30.0, contacts=left).joints[0, :, 10]
+    params = ProjectionParams(stepping=NO_STEPS)
+    free = project(skimming, 30.0, params, contacts=none).joints[0, :, 10]
+    pinned = project(skimming, 30.0, params, contacts=left).joints[0, :, 10]
     assert np.abs(free[:, 2] - skimming[0, :, 10, 2]).max() < 1e-6  # not labelled: left as it is
     assert np.abs(pinned[:, 2] - pinned[0, 2]).max() < 0.6 * np.abs(skimming[0, :, 10, 2] - skimming[0, 0, 10, 2]).max()
 
@@ -583,41 +592,112 @@ def slide_then_swing(slide_frames=30, swing_frames=20):
 def test_a_released_foot_catches_up_without_popping():
     """The pinned foot is 29 cm behind the clip's when its contact ends: it returns at most
     ``release_speed_mps`` faster than the clip's foot moves, instead of snapping there (the
-    pass used to blend it back over 2 frames: a pop several times the clip's fastest foot)."""
+    pass used to blend it back over 2 frames: a pop several times the clip's fastest foot). Steps
+    off: with them the held foot would step once the clip's toe is 20 cm on."""
     clip = slide_then_swing()
-    params = ProjectionParams()
+    params = ProjectionParams(stepping=NO_STEPS)
     out = project(clip, 30.0, params).joints
     toe = out[0, :, 10]
     assert np.abs(toe[:30, [0, 2]] - toe[0, [0, 2]]).max() < 1e-6  # held while it slides
     assert fastest_foot_mps(out) <= fastest_foot_mps(clip) + params.release_speed_mps + 1e-6
     behind = np.linalg.norm(toe[:, [0, 2]] - clip[0, :, 10][:, [0, 2]], axis=-1)
     assert behind[29] > 0.25 and behind[-1] < 1e-6  # and it does get back (1.5 m/s: in 6 frames)
-    snapping = project(clip, 30.0, ProjectionParams(release_speed_mps=100.0)).joints
+    snapping = project(clip, 30.0, ProjectionParams(release_speed_mps=100.0, stepping=NO_STEPS)).joints
     assert fastest_foot_mps(snapping) > 3 * fastest_foot_mps(clip)  # what the limit prevents
 
 
 def test_a_landing_foot_is_eased_into_its_contact():
-    """The ``ease_in_frames`` before a contact move the landing toe toward where it will be held
-    (2/3 and 1/3 of the way in the last two frames before it, as far as the leg reaches), so it
-    does not slide into it; without them the toe lands as the clip has it."""
+    """The ``ease_in_frames`` before a contact move a toe that slides into it over the floor toward
+    where it will be held (2/3 and 1/3 of the way in the last two frames before it, as far as the
+    leg reaches), so it does not slide into it; without them the toe lands as the clip has it. A
+    toe that comes down from the air is landing, not sliding: it is not eased (easing a foot that
+    already slows down made a step's landing a 4 m/s spike)."""
     frames, lands = 12, 6
-    landing = standing(frames)
-    landing[:, [7, 10], 1] += 0.10  # labelled, and above any contact by geometry (and the leg reaches)
-    drag = np.minimum(np.arange(frames), lands)[:, None] * np.array([0.0, 0.0, 0.03])
-    landing[:, [7, 10]] += drag[:, None]
-    landing[:, 4] += drag / 2
-    labels = np.zeros((1, frames, 2), dtype=bool)
-    labels[0, lands:, 0] = True
-    anchor = landing[lands, 10, 2]
-    short = anchor - landing[:, 10, 2]  # how far the clip's toe is from where it lands
-    for ease in (2, 0):
-        params = ProjectionParams(fix_ground=False, iterations=1, ease_in_frames=ease)
-        toe = project(landing[None], 30.0, params, contacts=labels).joints[0, :, 10, 2]
-        left = anchor - toe
-        assert np.abs(toe[:lands - 2] - landing[:lands - 2, 10, 2]).max() < 1e-9  # earlier: the clip's
-        assert np.abs(left[lands:]).max() < 1e-9  # held from the contact on
-        if ease:
-            assert (left[lands - 2:lands] < 0.7 * short[lands - 2:lands]).all()
-            assert (left[lands - 2:lands] > 0).all()  # approaching, not overshooting
-        else:
-            assert np.abs(left[lands - 2:lands] - short[lands - 2:lands]).max() < 1e-9
+    for height, eased in ((0.025, True), (0.10, False)):
+        landing = standing(frames)
+        # labelled; not a contact by geometry (2.5 cm is over the 2 cm of a planted toe, and it
+        # moves at 0.9 m/s, over the 0.5 of a slow one), and the leg reaches
+        landing[:, [7, 10], 1] += height - landing[:, [10], 1]
+        drag = np.minimum(np.arange(frames), lands)[:, None] * np.array([0.0, 0.0, 0.03])
+        landing[:, [7, 10]] += drag[:, None]
+        landing[:, 4] += drag / 2
+        labels = np.zeros((1, frames, 2), dtype=bool)
+        labels[0, lands:, 0] = True
+        anchor = landing[lands, 10, 2]
+        short = anchor - landing[:, 10, 2]  # how far the clip's toe is from where it lands
+        for ease in (2, 0):
+            params = ProjectionParams(fix_ground=False, iterations=1, ease_in_frames=ease)
+            toe = project(landing[None], 30.0, params, contacts=labels).joints[0, :, 10, 2]
+            left = anchor - toe
+            assert np.abs(toe[:lands - 2] - landing[:lands - 2, 10, 2]).max() < 1e-9  # earlier: the clip's
+            assert np.abs(left[lands:]).max() < 1e-9  # held from the contact on
+            if ease and eased:
+                assert (left[lands - 2:lands] < 0.7 * short[lands - 2:lands]).all()
+                assert (left[lands - 2:lands] > 0).all()  # approaching, not overshooting
+            else:
+                assert np.abs(left[lands - 2:lands] - short[lands - 2:lands]).max() < 1e-9
+
+
+def crouched(drop=0.06):
+    """The rest pose with the body lowered ``drop`` m over its feet, knees bent forward by
+    two-bone IK (bone lengths kept): a leg that can reach a step ahead, as a standing leg cannot."""
+    from intergen_phys.physics.project import _two_bone_knee
+
+    pose = standing(1)[0]
+    lengths = bone_lengths(pose[None, None])[0, 0]
+    out = pose.copy()
+    out[[j for j in range(22) if j not in (4, 5, 7, 8, 10, 11)], 1] -= drop
+    for hip, knee, ankle in ((1, 4, 7), (2, 5, 8)):
+        out[knee] = _two_bone_knee(out[hip][None], out[ankle][None], (out[knee] + [0, 0, 0.2])[None],
+                                   lengths[knee - 1:knee], lengths[ankle - 1:ankle])[0]
+    return out
+
+
+@pytest.mark.parametrize("strength", ["kinematic", "rigid"])
+def test_a_person_slid_over_the_floor_on_its_feet_walks_there(strength):
+    """A whole person slid at 0.4 m/s on planted feet (as a control that moves a person does):
+    with steps each foot is held, then steps ahead lifted 8 cm, so PhysDiff's skate falls by more
+    than 85 % and the audit flags no skate, slide or glide, and the body still gets where the clip
+    has it. Without steps the kinematic pass drags the feet (skate stays over half) and the rigid
+    solve holds them: it keeps the floor clean but leaves the body 25 cm behind, feet never lifted."""
+    from intergen_phys.physics.rigid import RigidParams
+
+    frames = 60
+    clip = (np.repeat(crouched()[None], frames, 0) + (np.arange(frames) / 30 * 0.4)[:, None, None]
+            * np.array([0, 0, 1.0]))[None]
+    plain = measure(clip, 30.0)
+    assert {"skate", "slide", "glide"} <= set(plain.flags)
+    results = {}
+    for label, steps in (("steps", Stepping()), ("none", NO_STEPS)):
+        params = ProjectionParams(strength=strength, stepping=steps, rigid=RigidParams(stepping=steps))
+        out = project(clip, 30.0, params).joints
+        results[label] = (out, measure(out, 30.0))
+    out, audit = results["steps"]
+    assert audit.metrics["skate_mm"] < 0.15 * plain.metrics["skate_mm"]
+    assert not {"skate", "slide", "glide"} & set(audit.flags)
+    assert (out[0, :, [10, 11], 1].max(axis=1) > 0.06).all()  # both feet step, lifted
+    assert np.abs(out[0, -1, 0] - clip[0, -1, 0]).max() < 0.03  # the pelvis where the clip has it
+    assert fastest_foot_mps(out) <= 1.5 * Stepping().max_speed_mps
+    held, audit = results["none"]
+    if strength == "kinematic":
+        assert audit.metrics["skate_mm"] > 0.5 * plain.metrics["skate_mm"]
+    else:
+        assert clip[0, -1, 0, 2] - held[0, -1, 0, 2] > 0.15 and "glide" in audit.flags
+
+
+def test_a_contact_that_flickers_off_for_a_frame_is_one_stance():
+    """Contact labels off for one or two frames inside a contact (the network's often are) do not
+    release the toe: it is held through them (``contact_gap_frames``); a gap of three releases it."""
+    frames = 16
+    skimming = np.repeat(crouched()[None], frames, axis=0)  # bent legs: the held toe stays in reach
+    skimming[:, [7, 10], 1] += 0.025 - skimming[:, [10], 1]  # no contact by geometry (2.5 cm, 0.6 m/s)
+    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, 0.02])
+    skimming[:, [7, 10]] += drag[:, None]
+    skimming[:, 4] += drag / 2
+    for gap, held in ((1, True), (2, True), (3, False)):
+        labels = np.zeros((1, frames, 2), dtype=bool)
+        labels[0, :, 0] = True
+        labels[0, 6:6 + gap, 0] = False
+        params = ProjectionParams(fix_ground=False, iterations=1)
+        toe = project(skimming[None], 30.0, params, contacts=labels).joints[0, :, 10, 2]
+        assert (np.ptp(toe) < 1e-9) == held

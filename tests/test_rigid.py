@@ -11,8 +11,8 @@ from intergen_phys.data.synthetic import walk
 from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.skeleton import bone_lengths, fastest_foot_mps, rest_pose
 from intergen_phys.physics.metrics import measure
+from intergen_phys.physics.pins import fill_gaps
 from intergen_phys.physics.project import ProjectionParams, project
-from intergen_phys.physics.rigid import fill_gaps
 
 RIGID = ProjectionParams(strength="rigid")
 FPS = 30.0

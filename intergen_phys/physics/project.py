@@ -21,12 +21,17 @@
   3. **Foot skating** - during each detected contact (toe joint below ``contact_height_m``
      and slower than ``contact_speed_mps``; or within ``planted_height_m`` of the floor and
      slower than ``planted_speed_mps``, a foot on the ground that slides; or the clip's
-     contact labels when given) the toe and ankle are held horizontally where they are when
-     the contact begins (eased toward that spot over the ``ease_in_frames`` before it) and,
-     when it ends, returned to the clip's toe at most ``release_speed_mps`` faster than the
-     clip's toe moves (:class:`.pins.FootPins`: a foot the clip slides during the contact
-     does not snap back after it), as far as the leg reaches; the knee follows by two-bone IK
-     with the clip's own thigh and shin lengths.
+     contact labels when given; gaps of ``contact_gap_frames`` closed) the toe and ankle are
+     held horizontally where they are when the contact begins (a toe sliding into it over the
+     floor is eased toward that spot over the ``ease_in_frames`` before it) and, when it ends,
+     returned to the clip's toe at most ``release_speed_mps`` faster than the clip's toe moves
+     (:class:`.pins.FootPins`: a foot the clip slides during the contact does not snap back
+     after it; a swing that catches up far is lifted over the floor); with ``stepping.lag_m``
+     set (off by default here, on in the rigid solve), a held foot the clip's toe outruns by that
+     much steps ahead, lifted, while the other bears the person on the floor
+     (:class:`.pins.Stepping`: a glide, or a person a control slides, becomes steps); all as far
+     as the leg reaches; the knee follows by two-bone IK with the clip's own thigh and shin
+     lengths.
 
   Whole-person translations, pinned feet moved as one piece and two-bone IK keep every bone
   length as the clip has it, frame by frame.
@@ -63,7 +68,7 @@ from intergen_phys.motion.skeleton import ANKLES, FPS, HIPS, KNEES, TOES, bone_l
 from intergen_phys.physics.frame import to_yup
 from intergen_phys.physics.ground import lowest_points
 from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration
-from intergen_phys.physics.pins import FootPins
+from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.rigid import RigidParams
 from intergen_phys.physics.rigid import solve as rigid_solve
@@ -100,6 +105,17 @@ class ProjectionParams:
     # Frames before a contact in which the landing toe is moved toward where it will be held
     # (2/3, 1/3 of the way): it does not slide into its contact.
     ease_in_frames: int = 2
+    # A held foot the clip's toe outruns by more than lag_m steps (lifted) instead of being held
+    # until the leg runs out and dragged (:class:`.pins.Stepping`). Off here (lag_m=0; swings
+    # that catch up far are still lifted): measured on 64 default samples, steps in the kinematic
+    # steps as well as in the rigid finish put a foot faster than plain's in 45 (30 without) and
+    # float on 17 % (12 %), and on controlled close-contact samples, where this strength is the
+    # last, feet stepped into the partner (penetration frames 0 -> 0.4 %); the rigid solve, which
+    # keeps the persons apart, steps.
+    stepping: Stepping = Stepping(lag_m=0.0)
+    # Gaps of at most this many frames between two contacts of a toe are closed: a contact that
+    # flickers off for a frame is still the same stance (the rigid solve's contact_gap_frames).
+    contact_gap_frames: int = 2
     fix_penetration: bool = True
     fix_ground: bool = True
     fix_skate: bool = True
@@ -340,40 +356,47 @@ def _two_bone_knee(hip: np.ndarray, ankle: np.ndarray, knee_hint: np.ndarray, th
 def _pin_feet(joints: np.ndarray, contact: np.ndarray, fps: float, params: ProjectionParams,
               movable: tuple[bool, ...]) -> np.ndarray:
     """Hold each toe (and its ankle) still horizontally during its contact runs, where it is
-    shown when the run begins, and let it go at most ``release_speed_mps`` faster than the clip's
-    toe moves (:class:`.pins.FootPins`); knees by two-bone IK, as far as the leg reaches."""
+    shown when the run begins, let it go at most ``release_speed_mps`` faster than the clip's
+    toe moves, and step a held foot the clip's toe outruns (:class:`.pins.FootPins`, lifted over
+    the floor while it swings); knees by two-bone IK, as far as the leg reaches."""
     out = joints.copy()
     persons, frames = joints.shape[:2]
     lengths = bone_lengths(joints)  # (P, T, 21); BONES order: index j-1 is the bone into joint j
-    pins = FootPins(persons, params.release_speed_mps, fps, dims=2)
+    pins = FootPins(persons, params.release_speed_mps, fps, dims=2, stepping=params.stepping)
+    contact = fill_gaps(contact, params.contact_gap_frames)
     horizontal = [0, 2]
-    for p in (p for p in range(persons) if movable[p]):
-        for side in range(2):
-            toe, ankle, knee, hip = TOES[side], ANKLES[side], KNEES[side], HIPS[side]
-            if not contact[p, :, side].any():
-                continue
-            shift = np.zeros((frames, 3))
-            for t in range(frames):
-                clip_toe = joints[p, t, toe, horizontal]
-                where, weight = pins.target(p, side, bool(contact[p, t, side]), clip_toe)
-                shift[t, horizontal] = (where - clip_toe) * weight
+    movers = [p for p in range(persons) if movable[p] and contact[p].any()]
+    shifts = np.zeros((persons, 2, frames, 3))
+    for t in range(frames):  # both feet of a frame together: a step waits for the other foot's
+        for p in movers:
+            clip_toes = joints[p, t][list(TOES)][:, horizontal]
+            for side, pin in enumerate(pins.frame(p, contact[p, t], clip_toes)):
+                toe, shift = TOES[side], shifts[p, side]
+                shift[t, horizontal] = (pin.where - clip_toes[side]) * pin.weight
+                if pin.lift > 0:  # a swing: the toe at least this high over the floor
+                    shift[t, 1] = max(pin.lift - joints[p, t, toe, 1], 0.0)
+                elif pin.on_floor:  # it bears the person while the other foot steps
+                    shift[t, 1] = min(-joints[p, t, toe, 1], 0.0)
                 if contact[p, t, side] and (t == 0 or not contact[p, t - 1, side]):
                     for k in range(1, params.ease_in_frames + 1):  # ease in: slow the landing
-                        if t - k < 0 or contact[p, t - k, side]:
-                            break
+                        if t - k < 0 or contact[p, t - k, side] or joints[p, t - k, toe, 1] > params.contact_height_m:
+                            break  # (a toe in the air comes down; only one on the floor slides in)
                         w = 1 - k / (params.ease_in_frames + 1)
-                        toward = where - joints[p, t - k, toe, horizontal]
+                        toward = pin.where - joints[p, t - k, toe, horizontal]
                         shift[t - k, horizontal] = (1 - w) * shift[t - k, horizontal] + w * toward
-            moved = np.abs(shift).sum(-1) > 0
-            if not moved.any():
-                continue
-            thigh, shin = lengths[p, :, knee - 1], lengths[p, :, ankle - 1]
-            shift *= _reachable_fraction(out[p, :, hip], out[p, :, ankle], shift, (thigh + shin) * 0.9999)[:, None]
-            new_ankle = out[p, :, ankle] + shift
-            new_knee = _two_bone_knee(out[p, :, hip], new_ankle, out[p, :, knee], thigh, shin)
-            out[p, moved, knee] = new_knee[moved]
-            out[p, moved, ankle] = new_ankle[moved]
-            out[p, moved, toe] = (out[p, :, toe] + shift)[moved]
+    feet = [(p, side) for p in movers for side in range(2)]
+    for p, side in feet:
+        ankle, knee, hip, shift = ANKLES[side], KNEES[side], HIPS[side], shifts[p, side]
+        moved = np.abs(shift).sum(-1) > 0
+        if not moved.any():
+            continue
+        thigh, shin = lengths[p, :, knee - 1], lengths[p, :, ankle - 1]
+        shift *= _reachable_fraction(out[p, :, hip], out[p, :, ankle], shift, (thigh + shin) * 0.9999)[:, None]
+        new_ankle = out[p, :, ankle] + shift
+        new_knee = _two_bone_knee(out[p, :, hip], new_ankle, out[p, :, knee], thigh, shin)
+        out[p, moved, knee] = new_knee[moved]
+        out[p, moved, ankle] = new_ankle[moved]
+        out[p, moved, TOES[side]] = (out[p, :, TOES[side]] + shift)[moved]
     return out
 
 

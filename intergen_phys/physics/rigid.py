@@ -11,13 +11,14 @@ roots and joint angles to
   positions cannot see), and the ankles' orientation as the audit's retargeting derives it
   (``foot_orientation_cost``), its twist about the foot's axis kept continuous
   (:func:`continuous_twist`, at most ``foot_twist_rad_s``);
-* **keep planted feet planted**: where a toe is in contact (from geometry: low and slow, or
-  on the floor and sliding; and the clip's labels when given; gaps of ``contact_gap_frames``
-  closed), its body is held over the floor where the solved toe was when the contact began
-  (``planted_cost``);
-  released, its target returns to the clip's toe at most ``catch_up_mps`` faster than that toe
-  moves, so a foot leaving a pin does not snap (:class:`.pins.FootPins`, the kinematic
-  strength's rule too);
+* **keep planted feet planted**: where a toe is in contact (from geometry: low and slow, and
+  the clip's labels when given; gaps of ``contact_gap_frames`` closed), its body is held over
+  the floor where the solved toe was when the contact began (``planted_cost``); released, its
+  target returns to the clip's toe at most ``catch_up_mps`` faster than that toe
+  moves, so a foot leaving a pin does not snap; a planted foot the clip's toe outruns by
+  ``stepping.lag_m`` steps ahead, lifted, while the other is held on the floor (a person a
+  control slides over the floor walks instead of being held back: :class:`.pins.FootPins`, the
+  kinematic strength's rule too);
 
 subject to (mink limits):
 
@@ -48,7 +49,7 @@ from mink.limits.limit import Constraint
 
 from intergen_phys.motion.skeleton import ANKLES, JOINT_NAMES, NUM_JOINTS, TOES, WRISTS
 from intergen_phys.physics.frame import to_zup
-from intergen_phys.physics.pins import FootPins
+from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import joints_from_bodies, retarget
 from intergen_phys.physics.scene import HAND_SEGMENTS, PREFIXES, Scene
 
@@ -80,6 +81,7 @@ class RigidParams:
     foot_twist_rad_s: float = 20.0  # the ankle target's twist about the foot's own axis, at most
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
+    stepping: Stepping = Stepping()  # a planted foot the clip's toe outruns steps (:class:`.pins.Stepping`)
 
 
 class BodyPositionsTask(mink.Task):
@@ -227,20 +229,6 @@ class RigidResult:
     relaxed: np.ndarray  # (T,) frames solved without the collision limits (theirs had no solution)
 
 
-def fill_gaps(contact: np.ndarray, longest: int) -> np.ndarray:
-    """Contacts ``(P, T, 2)`` with gaps of at most ``longest`` frames between two contacts closed
-    (a label that flickers off for a frame is still the same stance)."""
-    out = contact.copy()
-    persons, frames = contact.shape[:2]
-    for p in range(persons):
-        for side in range(2):
-            on = np.flatnonzero(contact[p, :, side])
-            for a, b in zip(on[:-1], on[1:]):
-                if 1 < b - a <= longest + 1:
-                    out[p, a:b, side] = True
-    return out
-
-
 def _geom_names(scene: Scene, person: int, hands: bool) -> list[str]:
     names = [n for g, n in enumerate(scene.geom_names) if scene.geom_person[g] == person]
     return names if hands else [n for n in names if n[2:] not in HAND_SEGMENTS]
@@ -347,7 +335,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     target_q = retarget(scene, joints)
     targets = to_zup(joints)  # (P, T, 22, 3)
     contact = fill_gaps(contact, params.contact_gap_frames)
-    pinning = FootPins(persons, params.catch_up_mps, fps)
+    pinning = FootPins(persons, params.catch_up_mps, fps, stepping=params.stepping)
     planted = np.zeros((persons, frames, 2), dtype=bool)
 
     configuration = mink.Configuration(model)
@@ -400,16 +388,20 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     for t in range(frames):
         positions.targets[:persons * NUM_JOINTS] = targets[:, t].reshape(-1, 3)
         for p in range(persons):
-            for side in range(2):
-                solved = configuration.data.xpos[scene.joint_body[p, TOES[side]]]
-                clip_toe = targets[p, t, TOES[side]]
-                # held over the floor where the solved toe is, at the clip's height
-                hold_at = np.array([solved[0], solved[1], max(clip_toe[2], 0.0)])
-                where, weight = pinning.target(p, side, bool(contact[p, t, side]) and movable[p], clip_toe, hold_at)
-                planted[p, t, side] = weight > 0
+            clip_toes = targets[p, t, list(TOES)]
+            # held over the floor where the solved toe is, at the clip's height
+            hold_at = np.array([[*configuration.data.xpos[scene.joint_body[p, toe]][:2], max(clip_toes[k, 2], 0.0)]
+                                for k, toe in enumerate(TOES)])
+            in_contact = contact[p, t] & movable[p]
+            for side, pin in enumerate(pinning.frame(p, in_contact, clip_toes, hold_at)):
+                planted[p, t, side] = pin.weight > 0
                 slot = persons * NUM_JOINTS + 2 * p + side
-                positions.targets[slot] = where
-                costs[slot] = params.planted_cost * weight
+                positions.targets[slot] = pin.where
+                if pin.lift > 0:  # a swing: the toe at least this high over the floor
+                    positions.targets[slot, 2] = max(pin.where[2], pin.lift)
+                elif pin.on_floor:  # it bears the person while the other foot steps
+                    positions.targets[slot, 2] = 0.0
+                costs[slot] = params.planted_cost * pin.weight
         positions.set_costs(costs)
         posture.set_target(target_q[t])
         for k, task in enumerate(ankles):
