@@ -102,8 +102,9 @@ class ProjectionParams:
     # the rigid solve's 0.5: in sampling, slower releases kept feet behind long enough for the
     # network to answer with gliding feet (skate flag on 11 of 64 samples at 0.5, 5 at 1.5).
     release_speed_mps: float = 1.5
-    # Frames before a contact in which the landing toe is moved toward where it will be held
-    # (2/3, 1/3 of the way): it does not slide into its contact.
+    # Frames before a contact in which a toe sliding in over the floor (within contact_height_m)
+    # is moved toward where it will be held (2/3, 1/3 of the way): it does not slide into its
+    # contact. A toe landing from the air is left as the clip has it.
     ease_in_frames: int = 2
     # A held foot the clip's toe outruns by more than lag_m steps (lifted) instead of being held
     # until the leg runs out and dragged (:class:`.pins.Stepping`). Off here (lag_m=0; swings

@@ -14,11 +14,11 @@ roots and joint angles to
 * **keep planted feet planted**: where a toe is in contact (from geometry: low and slow, and
   the clip's labels when given; gaps of ``contact_gap_frames`` closed), its body is held over
   the floor where the solved toe was when the contact began (``planted_cost``); released, its
-  target returns to the clip's toe at most ``catch_up_mps`` faster than that toe
-  moves, so a foot leaving a pin does not snap; a planted foot the clip's toe outruns by
-  ``stepping.lag_m`` steps ahead, lifted, while the other is held on the floor (a person a
-  control slides over the floor walks instead of being held back: :class:`.pins.FootPins`, the
-  kinematic strength's rule too);
+  target returns to the clip's toe at most ``catch_up_mps`` faster than that toe moves, so a
+  foot leaving a pin does not snap; a planted foot the clip's toe outruns by ``stepping.lag_m``
+  steps ahead, lifted, while the other is held on the floor (a person a control slides over the
+  floor walks instead of being held back: :class:`.pins.FootPins`, the kinematic strength's rule
+  too);
 
 subject to (mink limits):
 
