@@ -111,7 +111,6 @@ class FootPins:
         # A step in progress: where it starts and lands (world), its frames and how many are done.
         self.step_from = np.zeros((persons, 2, dims))
         self.step_to = np.zeros((persons, 2, dims))
-        self.step_where = np.zeros((persons, 2, dims))  # where the step has the toe
         self.step_frames = np.zeros((persons, 2), dtype=int)  # 0: not stepping
         self.step_done = np.zeros((persons, 2), dtype=int)
         self.release_step = catch_up_mps / fps  # m per frame
@@ -140,8 +139,8 @@ class FootPins:
             if in_contact:
                 return self._step(person, side, clip_toe)
             # The clip lifts the foot mid-step: its own swing takes over, from where the step is.
+            self.offset[person, side] = self._step_position(person, side) - clip_toe
             self.step_frames[person, side] = 0
-            self.offset[person, side] = self.step_where[person, side] - clip_toe
             self.swing[person, side] = float(np.linalg.norm(self.offset[person, side][:2]))
         anchor = self.anchor[person][side]
         if in_contact:
@@ -203,6 +202,12 @@ class FootPins:
         self.anchor[person][side] = None
         self.held[person, side] = 0
 
+    def _step_position(self, person: int, side: int) -> np.ndarray:
+        """Where the step in progress has the toe after its frames done (world, m)."""
+        u = self.step_done[person, side] / self.step_frames[person, side]
+        start, land = self.step_from[person, side], self.step_to[person, side]
+        return start + (land - start) * (3 * u**2 - 2 * u**3)
+
     def _step(self, person: int, side: int, clip_toe: np.ndarray) -> Pin:
         """One frame of a step in progress (world positions, ``3u^2 - 2u^3`` of the way); on its
         last frame it lands and is held there."""
@@ -210,8 +215,7 @@ class FootPins:
         done, frames = self.step_done[person, side], self.step_frames[person, side]
         u = done / frames
         start, land = self.step_from[person, side], self.step_to[person, side]
-        where = start + (land - start) * (3 * u**2 - 2 * u**3)
-        self.step_where[person, side] = where
+        where = self._step_position(person, side)
         if done < frames:
             long_enough = float(np.linalg.norm((land - start)[:2])) > self.params.min_swing_m
             return Pin(where, 1.0, _arc(self.params.clearance_m, u) if long_enough else 0.0)
