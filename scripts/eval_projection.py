@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -71,6 +72,11 @@ def main() -> None:
                              "the wall-time ratio")
     args = parser.parse_args()
     out = Path(args.out)
+    # Checked before the model loads and the hour of sampling: one line, exit 2.
+    if args.seeds < 1 or args.frames < 1:
+        parser.error(f"--seeds and --frames must be at least 1, got {args.seeds} and {args.frames}")
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out {out}: exists and is not a folder")
     import torch
 
     from intergen_phys.sampling.sampler import Sampler
@@ -173,4 +179,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:  # the tables are written at the end only (atomically): nothing is half-written
+        print("interrupted: nothing was written", file=sys.stderr)
+        sys.exit(130)
