@@ -430,7 +430,8 @@ def test_projection_diagnostics_are_the_audits_metrics():
 
 def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     """The finish: at the last scheduled step (k = 0) the hook runs the rigid solve on the step's
-    result, with the same contacts and held persons; earlier steps, ``finish="none"`` and a rigid
+    result, with the same contacts and held persons and the step's input as its feet's speed
+    reference; earlier steps, ``finish="none"`` and a rigid
     strength run the step's strength alone."""
     import intergen_phys.sampling.physics_hook as hook_module
     import intergen_phys.sampling.projection as projection_module
@@ -440,8 +441,9 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
 
     calls = []
 
-    def fake_project(joints, fps, params, contacts=None, movable=None):
-        calls.append((params.strength, joints[0, 0, 0, 0], movable))
+    def fake_project(joints, fps, params, contacts=None, movable=None, speed_reference=None):
+        reference = None if speed_reference is None else speed_reference[0, 0, 0, 0]
+        calls.append((params.strength, joints[0, 0, 0, 0], movable) + ((reference,) if reference is not None else ()))
         return ProjectionResult(joints + 1.0, {"method": params.strength})
 
     monkeypatch.setattr(projection_module, "project", fake_project)
@@ -454,7 +456,8 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
         return hook.change(0, features, joints, k=k, t=0), hook.diagnostics[0]
 
     out, diagnostics = run(Projection("end2"), k=0)
-    assert calls == [("kinematic", 0.0, (True, False)), ("rigid", 1.0, (True, False))]  # rigid on the step's result
+    # rigid on the step's result, its feet bounded by the step's input (the network's prediction)
+    assert calls == [("kinematic", 0.0, (True, False)), ("rigid", 1.0, (True, False), 0.0)]
     np.testing.assert_array_equal(out, joints + 2.0)
     assert [d.get("finish", False) for d in diagnostics] == [False, True]
     assert run(Projection("end2"), k=1)[0][0, 0, 0, 0] == 1.0 and calls == [("kinematic", 0.0, (True, False))]

@@ -2,6 +2,8 @@
 feet held by geometry, collision constraints from both sides, real contact kept, no popping feet,
 a held partner untouched."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import CMU, need
@@ -172,6 +174,41 @@ def test_feet_do_not_pop_on_a_walk():
     # Not above the clip's fastest foot by more than 5 % (measured 3 %: the ankle, turned to the
     # audit's own foot orientation while its toe is held); a pin released does not snap.
     assert fastest_foot_mps(result, FPS) <= 1.05 * fastest_foot_mps(one, FPS)
+    # ... and the foot speed limit does not slow the walk's own swings
+    assert fastest_foot_mps(result, FPS) >= 0.9 * fastest_foot_mps(one, FPS)
+
+
+def _popping_foot(frames=40, at=20, hold=10, jump=0.3):
+    """A standing person whose left foot (ankle and toe) jumps ``jump`` m forward, outward and up
+    in one frame at ``at`` (a diagonal: the limit's polytope reaches farthest there), stays there
+    ``hold`` frames and jumps back: an input with popping feet."""
+    clean = _standing(frames)[None]
+    popped = clean.copy()
+    popped[0, at:at + hold, 7:11:3] += jump / np.sqrt(3)
+    return clean, popped
+
+
+def test_feet_move_no_faster_than_the_clip_they_began_from():
+    """The solve's feet stay within the reference clip's fastest foot (at least the 2 m/s floor a
+    step needs) and within real capture's 12 m/s; without the limit it follows a 9 m/s pop."""
+    clean, popped = _popping_foot()
+    floor = RIGID.rigid.min_foot_speed_mps
+    bounded = project(popped, FPS, RIGID, speed_reference=clean).joints
+    assert fastest_foot_mps(bounded, FPS) <= 1.03 * floor  # measured at the floor itself
+    unlimited = replace(RIGID, rigid=replace(RIGID.rigid, limit_foot_speed=False))
+    followed = project(popped, FPS, unlimited, speed_reference=clean).joints
+    assert fastest_foot_mps(followed, FPS) > 5.0  # measured 8.5 m/s
+    # the bounded foot still gets there, in the frames that speed allows (the toe 15 cm forward)
+    reached = lambda j: np.linalg.norm(j[0, 29, 10] - clean[0, 29, 10])  # noqa: E731
+    assert reached(bounded) > 0.95 * reached(followed) > 0.1
+    # the reference is the popping clip itself: its 9 m/s is allowed
+    assert fastest_foot_mps(project(popped, FPS, RIGID).joints, FPS) > 5.0
+    # a 1 m jump in a frame (30 m/s) is faster than any real foot: held to 12 m/s
+    _, leaping = _popping_foot(jump=1.0)
+    fastest = fastest_foot_mps(project(leaping, FPS, RIGID).joints, FPS)
+    assert 0.8 * RIGID.rigid.max_foot_speed_mps < fastest <= 1.03 * RIGID.rigid.max_foot_speed_mps
+    with pytest.raises(IntergenPhysError, match="speed_reference"):
+        project(popped, FPS, RIGID, speed_reference=clean[:, :10])
 
 
 def test_real_contact_is_kept_on_the_real_handshake():

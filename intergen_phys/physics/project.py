@@ -405,7 +405,7 @@ def _pin_feet(joints: np.ndarray, contact: np.ndarray, fps: float, params: Proje
 
 def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = ProjectionParams(),
             contacts: np.ndarray | None = None, movable: tuple[bool, ...] | None = None,
-            rest_lengths: np.ndarray | None = None) -> ProjectionResult:
+            rest_lengths: np.ndarray | None = None, speed_reference: np.ndarray | None = None) -> ProjectionResult:
     """Project ``joints`` (P, T, 22, 3) (m, Y-up) toward plausibility; see the module docstring.
 
     ``contacts`` (P, T, 2) optionally gives the toe contacts (e.g. the clip's own labels).
@@ -413,6 +413,9 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
     held partner in reaction generation; penetration is then resolved by the movable person.
     ``rest_lengths`` (P, 21) bone lengths (m, ``BONES`` order) size the rigid projection's
     bodies instead of the clip's median lengths (the rigid strength only).
+    ``speed_reference`` (P, T, 22, 3): the clip whose fastest feet bound the rigid strength's
+    feet (default ``joints``; a rigid solve that finishes another strength's projection passes
+    the clip that one began from: see :func:`.rigid.solve`).
     """
     joints = check_joints(joints)
     movable = tuple(True for _ in range(joints.shape[0])) if movable is None else tuple(bool(m) for m in movable)
@@ -440,7 +443,10 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         contact = toe_contacts(joints, fps, params)
         if contacts is not None:
             contact |= np.asarray(contacts, dtype=bool)
-        solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid)
+        reference = None if speed_reference is None else check_joints(speed_reference)
+        if reference is not None and reference.shape != joints.shape:
+            raise IntergenPhysError(f"speed_reference: expected shape {joints.shape}, got {reference.shape}")
+        solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=reference)
         out, relaxed_frames = solved.joints, int(solved.relaxed.sum())
     elif params.strength == "simulation":
         out = _kinematic(joints, fps, params, scene, contacts, movable, separate=False, iterations=1)

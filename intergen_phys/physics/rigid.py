@@ -30,6 +30,10 @@ subject to (mink limits):
   ``root_catch_up_mps`` / fps on each axis (:class:`RootTravelLimit`): a root held back by a
   pinned foot or a collision returns to the clip's path at that speed when released, instead of
   jumping there in one frame;
+* every foot joint (ankles, toes) of a movable person within the speed the clip gives that
+  person's fastest foot joint (:func:`foot_speed_cap_mps`, at least a step's, at most real
+  capture's; :class:`FootSpeedLimit`): holding, stepping and releasing feet never makes one
+  pop;
 * a held person (not ``movable``) frozen exactly where the clip has it (a DOF-freezing
   equality constraint), so the other resolves every contact.
 
@@ -47,7 +51,7 @@ import numpy as np
 from mink.limits.collision_avoidance_limit import compute_contact_normal_jacobian
 from mink.limits.limit import Constraint
 
-from intergen_phys.motion.skeleton import ANKLES, JOINT_NAMES, NUM_JOINTS, TOES, WRISTS
+from intergen_phys.motion.skeleton import ANKLES, FOOT_JOINTS, JOINT_NAMES, NUM_JOINTS, TOES, WRISTS, fastest_foot_mps
 from intergen_phys.physics.frame import to_zup
 from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import joints_from_bodies, retarget
@@ -82,6 +86,14 @@ class RigidParams:
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
     stepping: Stepping = Stepping()  # a planted foot the clip's toe outruns steps (:class:`.pins.Stepping`)
+    # A foot joint (ankle, toe) moves no faster than the clip moves its person's fastest foot
+    # joint, at least ``min_foot_speed_mps`` (a step needs that) and at most ``max_foot_speed_mps``
+    # (the feet of 186 real clips, CMU and Bandai, runs, dashes and kicks included, peak at
+    # 10.3 m/s at 30 fps, but for one CMU run's 18.9 m/s glitch): the solve may hold, step and
+    # release feet, but not make one pop (:class:`FootSpeedLimit`).
+    limit_foot_speed: bool = True
+    max_foot_speed_mps: float = 12.0
+    min_foot_speed_mps: float = 2.0
 
 
 class BodyPositionsTask(mink.Task):
@@ -146,6 +158,64 @@ class SeparatingCollisionLimit(mink.CollisionAvoidanceLimit):
         if not rows:
             return Constraint()
         return Constraint(G=np.array(rows), h=np.array(bounds))
+
+
+class FootSpeedLimit(mink.Limit):
+    """Foot bodies that move at most a given distance per frame (m): from where the previous frame
+    left each (:meth:`begin_frame`), the body's travel over the frame's solves stays within a ball
+    of its radius, linearised by its translational Jacobian.
+
+    A ball is not a linear constraint; per solve it is the 14-face polytope of the 6 axis and 8
+    diagonal directions with its faces at the radius (its corners reach 1.24 times it), cut by a
+    face at the radius across each direction the body has travelled in this frame's earlier
+    solves (cutting planes: one face, the latest direction only, let a body pulled back along it
+    swing out toward another corner, 16 % outside after 6 solves). So the first solve of a frame
+    may overshoot in a corner direction by up to 24 % and the next ones bring the body back to the
+    ball's surface (the solve iterates while a body is more than 2 % outside, :meth:`exceeded`);
+    faces set inside the ball instead (at 1 / 1.24 of the radius) slowed a walk's own swings by a
+    fifth. The pull-back is at most one radius; in a
+    relaxed solve (one that must succeed) a bound already used up only stops the body (never
+    below 0): not moving always satisfies it, so the limit never makes a solve infeasible."""
+
+    _DIRECTIONS = np.array([v for v in np.ndindex(3, 3, 3) if sum(abs(np.array(v) - 1)) in (1, 3)], dtype=float) - 1
+    _DIRECTIONS /= np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)
+
+    def __init__(self, model: mujoco.MjModel, bodies: list[int], radius_m: list[float]):
+        self.model = model
+        self.bodies = np.asarray(bodies, dtype=int)
+        self.radius = np.asarray(radius_m, dtype=float).reshape(len(self.bodies))  # (B,) m per frame
+        self.start: np.ndarray | None = None
+        self.cuts: list[list[np.ndarray]] = []  # per body, the directions travelled this frame
+        self.relaxed = False
+        self._jac = np.empty((3, model.nv))
+
+    def begin_frame(self, configuration: mink.Configuration) -> None:
+        """The frame's travel counts from where ``configuration`` has the bodies now."""
+        self.start = configuration.data.xpos[self.bodies].copy()
+        self.cuts: list[list[np.ndarray]] = [[] for _ in self.bodies]
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
+        if self.start is None or not len(self.bodies):
+            return Constraint()
+        data = configuration.data
+        rows, bounds = [], []
+        for k, body in enumerate(self.bodies):
+            travelled = data.xpos[body] - self.start[k]
+            length = float(np.linalg.norm(travelled))
+            if length > 0.5 * self.radius[k]:  # near the surface: cut the polytope across this way
+                self.cuts[k].append(travelled / length)
+            faces = np.vstack([self._DIRECTIONS, *self.cuts[k]]) if self.cuts[k] else self._DIRECTIONS
+            mujoco.mj_jacBody(self.model, data, self._jac, None, int(body))
+            rows.append(faces @ self._jac)
+            bounds.append(np.maximum(self.radius[k] - faces @ travelled, 0.0 if self.relaxed else -self.radius[k]))
+        return Constraint(G=np.concatenate(rows), h=np.concatenate(bounds))
+
+    def exceeded(self, configuration: mink.Configuration, slack: float = 0.02) -> bool:
+        """Whether a body has travelled more than its radius (and ``slack`` of it) this frame."""
+        if self.start is None or not len(self.bodies):
+            return False
+        travelled = np.linalg.norm(configuration.data.xpos[self.bodies] - self.start, axis=1)
+        return bool((travelled > self.radius * (1.0 + slack)).any())
 
 
 class RootTravelLimit:
@@ -227,6 +297,15 @@ class RigidResult:
     planted: np.ndarray  # (P, T, 2) the toe pins used
     qpos: np.ndarray  # (T, nq)
     relaxed: np.ndarray  # (T,) frames solved without the collision limits (theirs had no solution)
+
+
+def foot_speed_cap_mps(person_joints: np.ndarray, fps: float, params: RigidParams) -> float:
+    """The fastest (m/s) the rigid solve lets a foot joint of a person with joints
+    ``person_joints`` ``(T, 22, 3)`` (m) at ``fps`` move from frame to frame: the person's own
+    fastest foot in the clip, within ``[min_foot_speed_mps, max_foot_speed_mps]`` (see
+    :class:`RigidParams`)."""
+    fastest = fastest_foot_mps(person_joints[None], fps) if len(person_joints) > 1 else 0.0
+    return float(np.clip(fastest, params.min_foot_speed_mps, params.max_foot_speed_mps))
 
 
 def _geom_names(scene: Scene, person: int, hands: bool) -> list[str]:
@@ -324,13 +403,17 @@ def _body_poses(scene: Scene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
-          params: RigidParams = RigidParams()) -> RigidResult:
+          params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
     ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring).
     A frame whose QP has no solution (a body pushed out of another faster than its joint speeds
     allow, against a held person or the floor) is solved without the collision limits; such frames
-    are ``relaxed`` (the others always have one: standing still meets every remaining limit)."""
+    are ``relaxed`` (the others always have one: standing still meets every remaining limit).
+    ``speed_reference`` ``(P, T, 22, 3)``: the clip whose fastest feet bound the solved feet'
+    speed (:func:`foot_speed_cap_mps`; default ``joints``): a solve that finishes another
+    projection is bounded by the clip that projection began from."""
     persons, frames = joints.shape[:2]
+    speed_reference = joints if speed_reference is None else speed_reference
     model = scene.model
     target_q = retarget(scene, joints)
     targets = to_zup(joints)  # (P, T, 22, 3)
@@ -375,6 +458,11 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     # The clip's own pelvis travel per frame (m, per axis): what the root may travel, plus the catch-up.
     pelvis_travel = np.abs(np.diff(targets[movers, :, 0], axis=1, prepend=targets[movers, :1, 0]))
     frozen = [d for p in range(persons) if not movable[p] for d in _person_dofs(scene, p)]
+    limited = movers if params.limit_foot_speed else []
+    feet = FootSpeedLimit(model, [scene.joint_body[p, j] for p in limited for j in FOOT_JOINTS],
+                          [foot_speed_cap_mps(speed_reference[p], fps, params) / fps  # m per frame
+                           for p in limited for _ in FOOT_JOINTS])
+    limits.append(feet)
     qp = BoxedQP(model.nv, sorted(set(frozen) | set(leaves)), balls, params.max_joint_speed_rad_s)
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
@@ -407,6 +495,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         for k, task in enumerate(ankles):
             task.set_target(mink.SE3.from_rotation(mink.SO3(ankle_quat[t, k])))
         root_limit.begin_frame(configuration, pelvis_travel[:, t] + params.root_catch_up_mps / fps)
+        if t:  # the first frame starts where the clip has it
+            feet.begin_frame(configuration)
         if frozen:  # the held person is where the clip has it, exactly
             q = configuration.q.copy()
             for p in range(persons):
@@ -418,11 +508,14 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                 velocity = qp.velocity(configuration, tasks, dt, params.damping, limits, root_limit)
             except mink.NoSolutionFound:
                 relaxed[t] = True
-                velocity = qp.velocity(configuration, tasks, dt, params.damping, [], root_limit)
+                feet.relaxed = True
+                velocity = qp.velocity(configuration, tasks, dt, params.damping, [feet], root_limit)
+                feet.relaxed = False
             configuration.integrate_inplace(velocity, dt)
             # At least the planned iterations; more (up to the maximum) while a collision
             # constraint still moves the bodies (the linearised constraints converge in steps).
-            if k + 1 >= params.iterations_per_frame and not _violated(limits, configuration):
+            if (k + 1 >= params.iterations_per_frame and not _violated(limits, configuration)
+                    and not feet.exceeded(configuration)):
                 break
         out_q[t] = configuration.q
     out = joints_from_bodies(scene, _body_poses(scene, out_q)[0])

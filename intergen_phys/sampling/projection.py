@@ -74,7 +74,9 @@ def project_step(joints: np.ndarray, fps: float, params: ProjectionParams, conta
     result = project(joints, fps, params, contacts=contacts, movable=movable)
     runs = [result.diagnostics]
     if finish is not None:
-        result = project(result.joints, fps, finish, contacts=contacts, movable=movable)
+        # the finish's feet no faster than the network's prediction has them (the kinematic
+        # strength's releases can be faster)
+        result = project(result.joints, fps, finish, contacts=contacts, movable=movable, speed_reference=joints)
         runs.append({"finish": True, **result.diagnostics})
     return result.joints, runs
 
