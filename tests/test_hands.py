@@ -158,3 +158,42 @@ def test_measuring_only_the_capsules_a_pose_can_reach_first_is_exact(files):
             np.testing.assert_array_equal(got.depth[near], depth)
             checked += len(near)
     assert checked > 30  # the hands were near the other body in many frames
+
+
+def _hands_reaching_for_each_other(frames: int = 40) -> np.ndarray:
+    """A in the rest pose (arms out along x) and B the same, moved along x so that B's right
+    wrist faces A's left wrist along one line, from 0.45 m apart down to 0: two hands
+    pointing into each other."""
+    a = rest_pose()
+    a[:, 1] -= a[:, 1].min()
+    span = a[20, 0] - a[21, 0]  # left wrist minus right wrist, along x
+    gap = np.linspace(0.45, 0.0, frames)
+    b = a[None] + (span + gap)[:, None, None] * np.array([1.0, 0, 0])
+    return np.stack([np.repeat(a[None], frames, axis=0), b])
+
+
+def test_hand_against_hand_tries_every_pose_pair_where_no_natural_pair_is_clear():
+    """Hand against hand: the distance over the natural pose pairs, the depth over every pair,
+    measured with all pairs only where no natural pair is clear; against every pair measured in
+    every near frame: the same. Two hands pointing into each other from 0.45 m to 0 apart:
+    frames where a natural pair is clear, frames where only a wide pair is (depth 0 all the same),
+    and frames where none is (depth > 0)."""
+    from intergen_phys.physics.capsules import capsule_distance
+    from intergen_phys.physics.hands import hand_contacts, hand_poses
+    from intergen_phys.physics.retarget import retarget, scene_for
+    from intergen_phys.physics.scene import run_poses
+
+    joints = _hands_reaching_for_each_other()
+    scene = scene_for(joints)
+    poses = run_poses(scene, retarget(scene, joints))
+    contacts = hand_contacts(scene, poses)
+    mine_id, theirs_id = int(scene.geom_ids(0, ("L_hand",))[0]), int(scene.geom_ids(1, ("R_hand",))[0])
+    got = next(h for h in contacts if h.hand == mine_id and (h.nearest == theirs_id).all())
+    mine, theirs = hand_poses(scene, poses, mine_id), hand_poses(scene, poses, theirs_id)
+    d = capsule_distance(mine.wrist[:, None, None], mine.tips[:, :, None], mine.radius,
+                         theirs.wrist[:, None, None], theirs.tips[:, None, :], theirs.radius)  # (T, K, K)
+    natural, every = d[:, :NATURAL, :NATURAL].reshape(len(d), -1), d.reshape(len(d), -1)
+    np.testing.assert_array_equal(got.distance, natural.min(1))
+    np.testing.assert_array_equal(got.depth, np.clip(-every.max(1), 0, None))
+    only_wide = (natural.max(1) < 0) & (every.max(1) >= 0)
+    assert (natural.max(1) >= 0).sum() > 3 and only_wide.sum() > 3 and (got.depth > 0).sum() > 3

@@ -204,3 +204,64 @@ def test_foot_contact_agreement_reads_ankle_or_toe_per_foot(channel, foot):
     assert foot_contact_agreement(features, physics) == 1 - 1 / 16
     features[..., CONTACT.start + channel] = 0.5  # at the cut: not in contact
     assert foot_contact_agreement(features, np.zeros((2, 5, 2), dtype=bool)) == 1.0
+
+
+def test_the_separation_is_the_first_shift_that_leaves_a_pair_apart():
+    """``separation_along`` (bisection on the interval of overlapping shifts) against a dense scan
+    of 0.1 mm steps, on random overlapping capsule pairs, deep and shallow; a pair apart at 0
+    needs no shift, one still inside at ``max_shift`` gets ``max_shift``."""
+    from intergen_phys.physics.capsules import capsule_distance, separation_along
+
+    rng = np.random.default_rng(3)
+    n = 200
+    pa = rng.normal(0, 0.1, (n, 3))
+    qa = pa + rng.normal(0, 0.2, (n, 3))
+    pb = pa + rng.normal(0, 0.08, (n, 3))
+    qb = pb + rng.normal(0, 0.2, (n, 3))
+    ra, rb = rng.uniform(0.02, 0.08, n), rng.uniform(0.02, 0.08, n)
+    direction = rng.normal(size=(n, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    shifts = np.arange(0, 1.0 + 1e-9, 1e-4)
+    offset = shifts[None, :, None] * direction[:, None]
+    apart = capsule_distance(pa[:, None], qa[:, None], ra[:, None], pb[:, None] + offset, qb[:, None] + offset,
+                             rb[:, None]) >= 0
+    scanned = np.where(apart.any(axis=1), shifts[apart.argmax(axis=1)], 1.0)
+    inside = ~apart[:, 0]
+    # the overlapping shifts are one interval: once apart, a pair that overlapped at 0 stays apart
+    assert all(row[row.argmax():].all() for row in apart[inside] if row.any())
+    found = separation_along((pa, qa, ra), (pb, qb, rb), direction)
+    assert inside.sum() > 100 and (scanned[inside] > 0.1).any()  # deep ones too
+    assert np.abs(found - scanned).max() <= 1e-4 + 1e-6
+    assert (found[~inside] == 0).all()
+    short = separation_along((pa, qa, ra), (pb, qb, rb), direction, max_shift=0.01)
+    assert (short[scanned > 0.01] == 0.01).all() and np.abs(short - np.minimum(scanned, 0.01)).max() <= 1e-4 + 1e-6
+
+
+def test_a_scene_from_the_template_is_the_scene_built_afresh():
+    """``build_scene`` resizes one template spec per scene kind and compiles it: every array of
+    its model equals a fresh ``build_spec(...).compile()``'s, bit for bit, whatever was built
+    before it (persons 1 and 2, other sizes, a bone of length 0, which is a sphere); its ``spec``
+    is its own."""
+    import mujoco
+
+    from intergen_phys.physics.scene import build_scene, build_spec
+
+    rng = np.random.default_rng(5)
+    reference = np.linalg.norm(REST_OFFSETS[1:], axis=-1)
+    for trial in range(5):
+        persons = 1 + trial % 2
+        lengths = reference[None] * rng.uniform(0.7, 1.3, (persons, 21))
+        if trial == 3:
+            lengths[:, 5] = 0.0  # spine1 -> spine2: the waist capsule has no length
+        scene = build_scene(lengths, persons)
+        fresh = build_spec(lengths, persons).compile()
+        names = [k for k in dir(fresh) if not k.startswith("_") and isinstance(getattr(fresh, k), np.ndarray)]
+        assert len(names) > 100
+        for name in names:
+            np.testing.assert_array_equal(getattr(scene.model, name), getattr(fresh, name), err_msg=name)
+        assert scene.spec.to_xml() == build_spec(lengths, persons).to_xml()
+    assert scene.spec is scene.spec and scene.spec is not build_scene(lengths, persons).spec
+    sphere = mujoco.mjtGeom.mjGEOM_SPHERE
+    zero = build_scene(np.where(np.arange(21) == 5, 0.0, reference)[None].repeat(2, 0))
+    assert sum(zero.model.geom_type == sphere) == 2 + 2  # each head, and each 0-length waist
+    assert sum(build_scene().model.geom_type == sphere) == 2

@@ -44,12 +44,19 @@ def minimal_rotation(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     a, b = np.broadcast_arrays(a, b)
     v = np.cross(a, b)
     c = (a * b).sum(-1)
-    vx = np.zeros(v.shape + (3,))
-    vx[..., 0, 1], vx[..., 0, 2] = -v[..., 2], v[..., 1]
-    vx[..., 1, 0], vx[..., 1, 2] = v[..., 2], -v[..., 0]
-    vx[..., 2, 0], vx[..., 2, 1] = -v[..., 1], v[..., 0]
+    # I + [v]x + [v]x^2 / (1 + c) = c I + [v]x + v v^T / (1 + c) (|v|^2 = 1 - c^2), element by
+    # element: no batched 3x3 matrix products (the audit's retargeting calls this 22 times a clip)
     factor = 1.0 / np.maximum(1.0 + c, 1e-12)
-    rot = np.eye(3) + vx + vx @ vx * factor[..., None, None]
+    rot = v[..., :, None] * (v * factor[..., None])[..., None, :]
+    rot[..., 0, 0] += c
+    rot[..., 1, 1] += c
+    rot[..., 2, 2] += c
+    rot[..., 0, 1] -= v[..., 2]
+    rot[..., 0, 2] += v[..., 1]
+    rot[..., 1, 0] += v[..., 2]
+    rot[..., 1, 2] -= v[..., 0]
+    rot[..., 2, 0] -= v[..., 1]
+    rot[..., 2, 1] += v[..., 0]
     flip = c < -1 + 1e-9
     if np.any(flip):
         helper = np.where(np.abs(a[flip][:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
@@ -166,24 +173,30 @@ def inverse_kinematics(
     for j in range(NUM_JOINTS):
         parent_frame = eye if PARENTS[j] < 0 else frame_of[:, j]
         kids = CHILDREN[j]
+        # The local rotation is parent_frame^T @ glob; the two cases that know it without the
+        # product take it directly (a third of this walk's 3x3 products; equal to rounding).
         if not kids:
             glob[:, j] = parent_frame
+            local[:, j] = np.eye(3)
         elif len(kids) == 1:
             # Minimal rotation in the parent's frame, so twist follows the parent.
             observed = np.einsum("tji,tj->ti", parent_frame, joints[:, kids[0]] - origin[:, j])
-            glob[:, j] = parent_frame @ minimal_rotation(rest_offsets[:, kids[0]], observed)
+            local[:, j] = minimal_rotation(rest_offsets[:, kids[0]], observed)
+            glob[:, j] = parent_frame @ local[:, j]
         else:
             src = rest_offsets[:, list(kids)]
             dst = joints[:, list(kids)] - origin[:, j : j + 1]
             src = src / np.linalg.norm(src, axis=-1, keepdims=True)
             dst = dst / np.maximum(np.linalg.norm(dst, axis=-1, keepdims=True), 1e-12)
             glob[:, j] = kabsch(src, dst)
-        local[:, j] = np.swapaxes(parent_frame, -1, -2) @ glob[:, j]
+            local[:, j] = np.swapaxes(parent_frame, -1, -2) @ glob[:, j]
         for c in kids:
             if exact_children and len(kids) > 1:
                 observed = np.einsum("tji,tj->ti", glob[:, j], joints[:, c] - joints[:, j])
                 attach[:, c] = minimal_rotation(rest_offsets[:, c], observed)
-            frame_of[:, c] = glob[:, j] @ attach[:, c]
+                frame_of[:, c] = glob[:, j] @ attach[:, c]
+            else:  # attach is the identity
+                frame_of[:, c] = glob[:, j]
             if track_offsets is not None:
                 origin[:, c] = origin[:, j] + glob[:, j] @ track_offsets[c]
     return local, attach

@@ -34,6 +34,15 @@ def capsule_distance(p1, q1, r1, p2, q2, r2) -> np.ndarray:
     return np.linalg.norm(c1 - c2, axis=-1) - r1 - r2
 
 
+def point_capsule_distance(x: np.ndarray, p: np.ndarray, q: np.ndarray, r) -> np.ndarray:
+    """Signed surface distance (m) from points ``x`` to capsules ``p -> q`` of radius ``r``
+    (broadcast ``(..., 3)``): :func:`capsule_distance` with a segment of length 0, without its
+    general segment-segment case (a third of the work)."""
+    d = q - p
+    t = np.clip(((x - p) * d).sum(-1) / np.maximum((d * d).sum(-1), _EPS), 0, 1)
+    return np.linalg.norm(p + d * t[..., None] - x, axis=-1) - r
+
+
 def geom_capsules(model: mujoco.MjModel, geom_xpos: np.ndarray, geom_xmat: np.ndarray, geoms: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Endpoints ``(T, G, 3)`` x2 and radii ``(G,)`` of capsule/sphere ``geoms`` from their poses.
@@ -81,8 +90,8 @@ def min_pair_distance(a: tuple, b: tuple, candidates: int = 16, tolerance: float
     return exact
 
 
-def separation_along(a: tuple, b: tuple, direction: np.ndarray, max_shift: float = 1.0, step: float = 0.01,
-                     refine: int = 12) -> np.ndarray:
+def separation_along(a: tuple, b: tuple, direction: np.ndarray, max_shift: float = 1.0,
+                     precision: float = 2e-6) -> np.ndarray:
     """Smallest shift ``s >= 0`` (m) of capsules ``b`` along ``direction`` that leaves them apart
     from capsules ``a``, per pair ``(N,)``.
 
@@ -90,22 +99,28 @@ def separation_along(a: tuple, b: tuple, direction: np.ndarray, max_shift: float
     Unlike the penetration depth of two capsules (the radii minus the axes' distance, which
     can never exceed the sum of the radii and falls again once thin limbs pass through each
     other), this measures how far one person must move for a pair to come apart, so it grows
-    with the overlap however deep it is. A scan in ``step`` finds the first separated shift,
-    bisection refines it; pairs still overlapping at ``max_shift`` get ``max_shift``.
+    with the overlap however deep it is.
+
+    Exact by bisection to ``precision`` (m): capsules are convex, so the shifts at which two of
+    them overlap are the line ``s * direction`` through their (convex) Minkowski difference, one
+    interval; a pair that overlaps at 0 separates for every shift past that interval's end, and
+    apart-or-not is monotone in ``s`` on ``[0, max_shift]``. (A first version scanned 1 cm steps
+    before bisecting: 113 distance evaluations per pair against 19.) Pairs apart at 0 get 0;
+    pairs still overlapping at ``max_shift`` get ``max_shift``.
     """
     (pa, qa, ra), (pb, qb, rb) = a, b
-    shifts = np.arange(0.0, max_shift + step / 2, step)  # (S,)
-    offset = shifts[None, :, None] * direction[:, None, :]  # (N, S, 3)
-    dist = capsule_distance(pa[:, None], qa[:, None], ra[:, None], pb[:, None] + offset, qb[:, None] + offset,
-                            rb[:, None])  # (N, S)
-    apart = dist >= 0
-    first = np.where(apart.any(axis=1), apart.argmax(axis=1), len(shifts) - 1)
-    hi = shifts[first]
-    lo = np.maximum(hi - step, 0.0)
-    lo = np.where(first == 0, 0.0, lo)
-    for _ in range(refine):  # the separation lies in (lo, hi]
+    direction = np.asarray(direction, dtype=float)
+
+    def apart(shift: np.ndarray) -> np.ndarray:
+        offset = shift[:, None] * direction
+        return capsule_distance(pa, qa, ra, pb + offset, qb + offset, rb) >= 0
+
+    count = len(direction)
+    lo, hi = np.zeros(count), np.full(count, float(max_shift))
+    touching = ~apart(lo)
+    # The separation lies in (lo, hi]; a pair never apart keeps hi = max_shift.
+    for _ in range(max(int(np.ceil(np.log2(max_shift / precision))), 1)):
         mid = (lo + hi) / 2
-        off = mid[:, None] * direction
-        ok = capsule_distance(pa, qa, ra, pb + off, qb + off, rb) >= 0
+        ok = apart(mid)
         hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
-    return np.where(first == 0, 0.0, hi)
+    return np.where(touching, hi, 0.0)

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from intergen_phys.physics.capsules import capsule_distance, geom_capsules
+from intergen_phys.physics.capsules import capsule_distance, geom_capsules, point_capsule_distance
 from intergen_phys.physics.scene import HAND_SEGMENTS, PoseResult, Scene
 
 WRIST_CONE_DEG = 60.0
@@ -106,6 +106,18 @@ class HandContact:
     nearest: np.ndarray
 
 
+def _poses_against(hand: HandCapsules, frames: np.ndarray, poses: slice, caps: tuple) -> np.ndarray:
+    """Distances ``(F, K', M)`` (m) of ``hand``'s poses ``poses`` in ``frames`` ``(F,)`` to M
+    capsules per frame ``caps`` (``p``, ``q`` ``(F, 1, M, 3)``, ``r`` ``(F, 1, M)``)."""
+    return capsule_distance(hand.wrist[frames, None, None], hand.tips[frames, poses, None], hand.radius, *caps)
+
+
+def _pose_pairs(mine: HandCapsules, theirs: HandCapsules, frames: np.ndarray, poses: slice) -> np.ndarray:
+    """Distances ``(F, K', K')`` (m) between two hands' poses ``poses`` in ``frames`` ``(F,)``."""
+    return capsule_distance(mine.wrist[frames, None, None], mine.tips[frames, poses, None], mine.radius,
+                            theirs.wrist[frames, None, None], theirs.tips[frames, None, poses], theirs.radius)
+
+
 def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -> list[HandContact]:
     """Every hand of each person against the other person's body and against each of its hands.
 
@@ -126,10 +138,14 @@ def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -
             length = np.linalg.norm(mine.tips[:, 0] - mine.wrist, axis=-1).max()
             reach = length + mine.radius + reach_margin
             p, q, r = body_caps
-            straight = capsule_distance(mine.wrist[:, None], mine.tips[:, 0, None], mine.radius, p, q, r)  # (T, G)
-            distance, nearest, depth = straight.min(axis=1), body[straight.argmin(axis=1)], np.zeros(frames)
-            to_wrist = capsule_distance(mine.wrist[:, None], mine.wrist[:, None], 0.0, p, q, r)  # (T, G)
-            near = np.flatnonzero(to_wrist.min(axis=1) < reach)
+            to_wrist = point_capsule_distance(mine.wrist[:, None], p, q, r)  # (T, G)
+            is_near = to_wrist.min(axis=1) < reach
+            near, far = np.flatnonzero(is_near), np.flatnonzero(~is_near)
+            distance, nearest, depth = np.empty(frames), np.empty(frames, dtype=body.dtype), np.zeros(frames)
+            # Out of reach, the distance is the straight pose's (near frames measure every pose).
+            straight = capsule_distance(mine.wrist[far, None], mine.tips[far, 0, None], mine.radius,
+                                        p[far], q[far], r)  # (F, G)
+            distance[far], nearest[far] = straight.min(axis=1), body[straight.argmin(axis=1)]
             if near.size:
                 # Every pose is a segment from the wrist within ``length`` of it, so a capsule whose
                 # wrist distance exceeds the nearest one's by more than ``length`` is never any pose's
@@ -139,12 +155,19 @@ def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -
                 band = int((wd <= wd.min(axis=1, keepdims=True) + length).sum(axis=1).max())
                 order = np.argsort(wd, axis=1, kind="stable")[:, :band]  # (N, M): the M nearest per frame
                 at = near[:, None]
-                d = capsule_distance(mine.wrist[near, None, None], mine.tips[near, :, None], mine.radius,
-                                     p[at, order][:, None], q[at, order][:, None], r[order][:, None])  # (N, K, M)
-                natural = d[:, :NATURAL].reshape(len(near), -1)
+                caps = p[at, order][:, None], q[at, order][:, None], r[order][:, None]  # (N, 1, M, ...)
+                d = _poses_against(mine, near, slice(0, NATURAL), caps)  # (N, NATURAL, M)
+                natural = d.reshape(len(near), -1)
                 distance[near] = natural.min(axis=1)
                 nearest[near] = body[order[np.arange(len(near)), natural.argmin(axis=1) % band]]
-                depth[near] = np.clip(-d.min(axis=2).max(axis=1), 0, None)
+                # The least depth of any pose is 0 wherever a natural pose is clear; only the other
+                # frames try the wide and curled poses (the same result, in a fraction of the work).
+                clearest = d.min(axis=2).max(axis=1)
+                unclear = np.flatnonzero(clearest < 0)
+                if unclear.size:
+                    rest = _poses_against(mine, near[unclear], slice(NATURAL, None), tuple(c[unclear] for c in caps))
+                    clearest[unclear] = np.maximum(clearest[unclear], rest.min(axis=2).max(axis=1))
+                depth[near] = np.clip(-clearest, 0, None)
             out.append(HandContact(int(geom), distance, depth, nearest))
             if person == 1:
                 continue  # hand-hand pairs once, from person 0's side
@@ -155,10 +178,14 @@ def hand_contacts(scene: Scene, poses: PoseResult, reach_margin: float = 0.02) -
                 depth = np.zeros(frames)
                 near = np.flatnonzero(np.linalg.norm(mine.wrist - theirs.wrist, axis=-1) < 2 * reach)
                 if near.size:
-                    d = capsule_distance(mine.wrist[near, None, None], mine.tips[near, :, None], mine.radius,
-                                         theirs.wrist[near, None, None], theirs.tips[near, None, :],
-                                         theirs.radius)  # (N, K, K)
-                    distance[near] = d[:, :NATURAL, :NATURAL].reshape(len(near), -1).min(axis=1)
-                    depth[near] = np.clip(-d.reshape(len(near), -1).max(axis=1), 0, None)
+                    natural = _pose_pairs(mine, theirs, near, slice(0, NATURAL)).reshape(len(near), -1)
+                    distance[near] = natural.min(axis=1)
+                    # As against a body: every pair of poses only where no natural pair is clear.
+                    clearest = natural.max(axis=1)
+                    unclear = np.flatnonzero(clearest < 0)
+                    if unclear.size:
+                        every = _pose_pairs(mine, theirs, near[unclear], slice(None))
+                        clearest[unclear] = every.reshape(len(unclear), -1).max(axis=1)
+                    depth[near] = np.clip(-clearest, 0, None)
                 out.append(HandContact(int(geom), distance, depth, np.full(frames, int(other_geom))))
     return out

@@ -26,6 +26,7 @@ MuJoCo is Z-up; this module converts the skeleton with :mod:`.frame` and nothing
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
@@ -87,6 +88,7 @@ TOE_FORWARD_M = 0.02
 FOOT_SEGMENTS = ("L_foot", "R_foot")
 HAND_SEGMENTS = ("L_hand", "R_hand")
 
+_NO_FROMTO = [np.nan, 0, 0, 0, 0, 0]  # MjSpec's "no fromto": the geom is placed by pos
 _LEG = [i for i, (p, c) in enumerate(BONES) if c in (1, 4, 7)]  # hip offset, thigh, shin
 
 
@@ -143,7 +145,10 @@ def _give_tiny_inertia(body: mujoco.MjsBody) -> None:
     body.ipos, body.iquat = [0, 0, 0], [1, 0, 0, 0]  # set explicitly, or to_xml drops the inertial
 
 
-def _add_person(spec: mujoco.MjSpec, prefix: str, offsets: np.ndarray, person: int, margin: float) -> None:
+def _add_person(spec: mujoco.MjSpec, prefix: str, person: int, margin: float
+                ) -> tuple[dict[int, mujoco.MjsBody], dict[str, mujoco.MjsGeom]]:
+    """One humanoid's bodies, joints and geoms, unsized (:func:`_size_person` sizes them): its
+    bodies by SMPL joint and its geoms by segment name."""
     contype, conaffinity = ((2, 5), (4, 3))[person]
     bodies: dict[int, mujoco.MjsBody] = {}
     root = spec.worldbody.add_body(name=f"{prefix}{JOINT_NAMES[0]}", pos=[0, 0, 1])
@@ -155,31 +160,34 @@ def _add_person(spec: mujoco.MjSpec, prefix: str, offsets: np.ndarray, person: i
             parent = parent.add_body(name=f"{prefix}{JOINT_NAMES[j]}_attach", pos=[0, 0, 0])
             parent.add_joint(name=f"{prefix}{JOINT_NAMES[j]}_attach", type=mujoco.mjtJoint.mjJNT_BALL)
             _give_tiny_inertia(parent)
-        body = parent.add_body(name=f"{prefix}{JOINT_NAMES[j]}", pos=to_zup(offsets[j]).tolist())
+        body = parent.add_body(name=f"{prefix}{JOINT_NAMES[j]}")
         body.add_joint(name=f"{prefix}{JOINT_NAMES[j]}", type=mujoco.mjtJoint.mjJNT_BALL)
         bodies[j] = body
     with_geoms = {seg[1] for seg in SEGMENTS}
     for j, body in bodies.items():
         if j not in with_geoms:
             _give_tiny_inertia(body)
-    for name, (body, a, b, radius) in segment_points(offsets).items():
-        common = dict(name=f"{prefix}{name}", contype=contype, conaffinity=conaffinity, margin=margin,
-                      rgba=list(COLORS[person]), condim=3)
-        if np.allclose(a, b):
-            bodies[body].add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=to_zup(a).tolist(), size=[radius, 0, 0],
-                                  **common)
+    geoms = {name: bodies[body].add_geom(name=f"{prefix}{name}", contype=contype, conaffinity=conaffinity,
+                                         margin=margin, rgba=list(COLORS[person]), condim=3)
+             for name, body, *_ in SEGMENTS}
+    return bodies, geoms
+
+
+def _size_person(bodies: dict[int, mujoco.MjsBody], geoms: dict[str, mujoco.MjsGeom], offsets: np.ndarray) -> None:
+    """Size one humanoid of :func:`_add_person` by its rest offsets ``(22, 3)`` (m, Y-up)."""
+    for j in range(1, NUM_JOINTS):
+        bodies[j].pos = to_zup(offsets[j]).tolist()
+    for name, (_, a, b, radius) in segment_points(offsets).items():
+        geom = geoms[name]
+        geom.size = [radius, 0, 0]
+        if (np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)).all():  # the head, or a 0-length bone (np.allclose: 10x slower)
+            geom.type, geom.pos, geom.fromto = mujoco.mjtGeom.mjGEOM_SPHERE, to_zup(a).tolist(), _NO_FROMTO
         else:
-            bodies[body].add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[*to_zup(a), *to_zup(b)],
-                                  size=[radius, 0, 0], **common)
+            geom.type, geom.pos, geom.fromto = mujoco.mjtGeom.mjGEOM_CAPSULE, [0, 0, 0], [*to_zup(a), *to_zup(b)]
 
 
-def build_spec(lengths: np.ndarray | None = None, persons: int = 2, margin: float = DEFAULT_MARGIN_M,
-               name: str = "intergen_phys_two_person") -> mujoco.MjSpec:
-    """The scene as an ``MjSpec``: floor, lights, cameras and ``persons`` humanoids.
-
-    ``lengths`` ``(persons, 21)`` bone lengths (m, ``BONES`` order); ``None`` uses the
-    reference skeleton for everyone.
-    """
+def _world_spec(name: str) -> mujoco.MjSpec:
+    """The scene without persons: floor, lights, cameras."""
     spec = mujoco.MjSpec()
     spec.modelname = name
     spec.option.timestep = 1.0 / 240.0
@@ -195,8 +203,24 @@ def build_spec(lengths: np.ndarray | None = None, persons: int = 2, margin: floa
     spec.worldbody.add_light(name="fill", pos=[3, 3, 4], dir=[-0.5, -0.5, -1], diffuse=[0.4, 0.4, 0.4])
     spec.worldbody.add_camera(name="side", pos=[0, -5.5, 1.6], xyaxes=[1, 0, 0, 0, 0.28, 1])
     spec.worldbody.add_camera(name="top", pos=[0, 0, 7], xyaxes=[1, 0, 0, 0, 1, 0])
-    for p in range(persons):
-        _add_person(spec, PREFIXES[p], scaled_offsets(None if lengths is None else lengths[p]), p, margin)
+    return spec
+
+
+def _person_offsets(lengths: np.ndarray | None, persons: int) -> np.ndarray:
+    """Rest offsets ``(persons, 22, 3)`` (m, Y-up) from bone lengths ``(persons, 21)`` (None: the reference)."""
+    return np.stack([scaled_offsets(None if lengths is None else lengths[p]) for p in range(persons)])
+
+
+def build_spec(lengths: np.ndarray | None = None, persons: int = 2, margin: float = DEFAULT_MARGIN_M,
+               name: str = "intergen_phys_two_person") -> mujoco.MjSpec:
+    """The scene as an ``MjSpec``: floor, lights, cameras and ``persons`` humanoids.
+
+    ``lengths`` ``(persons, 21)`` bone lengths (m, ``BONES`` order); ``None`` uses the
+    reference skeleton for everyone.
+    """
+    spec = _world_spec(name)
+    for p, offsets in enumerate(_person_offsets(lengths, persons)):
+        _size_person(*_add_person(spec, PREFIXES[p], p, margin), offsets)
     return spec
 
 
@@ -222,11 +246,17 @@ class Scene:
     geom_names: list[str]
     margin: float
     person_bodies: list[np.ndarray]
-    spec: mujoco.MjSpec = field(repr=False)
+    lengths: np.ndarray | None = field(default=None, repr=False)  # (P, 21) what it was built from
 
     @property
     def persons(self) -> int:
         return self.offsets.shape[0]
+
+    @cached_property
+    def spec(self) -> mujoco.MjSpec:
+        """This scene's own ``MjSpec`` (built when first asked: the model was compiled from a
+        template shared by every scene of its kind, :func:`build_scene`), for export and keyframes."""
+        return build_spec(self.lengths, self.persons, self.margin)
 
     def between_persons(self, geom_pairs: np.ndarray) -> np.ndarray:
         """Which contacts ``(N, 2)`` geom pairs join a geom of one person to one of the other."""
@@ -251,12 +281,22 @@ class Scene:
         return self.spec.to_xml()
 
 
-def build_scene(lengths: np.ndarray | None = None, persons: int = 2, margin: float = DEFAULT_MARGIN_M) -> Scene:
-    """Compile the scene for bone lengths ``(persons, 21)`` (see :func:`clip_bone_lengths`)."""
-    if lengths is not None:
-        lengths = np.asarray(lengths, dtype=np.float64).reshape(persons, NUM_JOINTS - 1)
-    spec = build_spec(lengths, persons, margin)
-    model = spec.compile()
+@dataclass
+class _Template:
+    """A scene kind (persons, margin): a spec whose humanoids are resized for every scene, and the
+    index tables of its compiled model, which its size does not change."""
+
+    spec: mujoco.MjSpec
+    people: list[tuple[dict[int, mujoco.MjsBody], dict[str, mujoco.MjsGeom]]]
+    tables: dict
+
+
+_TEMPLATES: dict[tuple[int, float], _Template] = {}
+_TEMPLATE_LOCK = threading.Lock()  # one resize-and-compile at a time per process
+
+
+def _index_tables(model: mujoco.MjModel, persons: int) -> dict:
+    """qpos addresses, body and geom ids by name (see :class:`Scene`)."""
     name = lambda kind, n: mujoco.mj_name2id(model, kind, n)  # noqa: E731
     jnt, body = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY
     root = np.zeros(persons, dtype=int)
@@ -274,12 +314,43 @@ def build_scene(lengths: np.ndarray | None = None, persons: int = 2, margin: flo
                 attach[p, j] = model.jnt_qposadr[name(jnt, f"{pre}{JOINT_NAMES[j]}_attach")]
     geom_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)]
     geom_person = np.array([PREFIXES.index(n[:2]) if n[:2] in PREFIXES else -1 for n in geom_names])
-    offsets = np.stack([scaled_offsets(None if lengths is None else lengths[p]) for p in range(persons)])
     body_names = [mujoco.mj_id2name(model, body, b) or "" for b in range(model.nbody)]
     person_bodies = [np.array([b for b, n in enumerate(body_names) if n.startswith(PREFIXES[p])])
                      for p in range(persons)]
-    return Scene(model, mujoco.MjData(model), offsets, root, ball, attach, joint_body, geom_person, geom_names,
-                 margin, person_bodies, spec)
+    return dict(root_qpos=root, ball_qpos=ball, attach_qpos=attach, joint_body=joint_body, geom_person=geom_person,
+                geom_names=geom_names, person_bodies=person_bodies)
+
+
+def _template(persons: int, margin: float) -> _Template:
+    """The template of a scene kind, made on first use (call under :data:`_TEMPLATE_LOCK`)."""
+    key = (persons, float(margin))
+    if key not in _TEMPLATES:
+        spec = _world_spec("intergen_phys_two_person")
+        people = [_add_person(spec, PREFIXES[p], p, margin) for p in range(persons)]
+        for person, offsets in zip(people, _person_offsets(None, persons)):
+            _size_person(*person, offsets)
+        _TEMPLATES[key] = _Template(spec, people, _index_tables(spec.compile(), persons))
+    return _TEMPLATES[key]
+
+
+def build_scene(lengths: np.ndarray | None = None, persons: int = 2, margin: float = DEFAULT_MARGIN_M) -> Scene:
+    """Compile the scene for bone lengths ``(persons, 21)`` (see :func:`clip_bone_lengths`).
+
+    Every scene of one kind (persons, margin) has the same bodies, joints and geoms in the same
+    order; only sizes differ. So one template spec per kind is resized and compiled (a model
+    equal to a fresh :func:`build_spec`'s, tested) instead of building a spec per clip, which
+    cost two thirds of the scene's 16 ms, and its name lookups are done once."""
+    if lengths is not None:
+        lengths = np.asarray(lengths, dtype=np.float64).reshape(persons, NUM_JOINTS - 1)
+    offsets = _person_offsets(lengths, persons)
+    with _TEMPLATE_LOCK:
+        template = _template(persons, margin)
+        for person, person_offsets in zip(template.people, offsets):
+            _size_person(*person, person_offsets)
+        model = template.spec.compile()
+    tables = template.tables
+    return Scene(model, mujoco.MjData(model), offsets, margin=margin, lengths=lengths,
+                 **{k: (v.copy() if isinstance(v, np.ndarray) else list(v)) for k, v in tables.items()})
 
 
 def shipped_xml(name: str) -> str:
