@@ -21,8 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from scipy.stats import fisher_exact
-
 from intergen_phys.errors import IntergenPhysError, ParameterError
 
 DEFAULT_GATE_TOLERANCE = 0.0   # absolute rise in an artifact rate that is allowed
@@ -115,6 +113,10 @@ def compare(current: Rates, baseline: Rates, alpha: float = DEFAULT_GATE_ALPHA,
             tolerance: float = DEFAULT_GATE_TOLERANCE) -> list[RateChange]:
     """Every artifact of ``current`` against ``baseline`` (see the module docstring)."""
     check_options(alpha, tolerance)
+    # imported here: scipy.stats takes 1.4 s to import, and every audit (each of its worker
+    # processes too) imports this module, while only a gated audit compares rates
+    from scipy.stats import fisher_exact
+
     changes = []
     for artifact, count in current.counts.items():
         base = baseline.counts.get(artifact, 0)

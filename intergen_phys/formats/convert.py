@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from intergen_phys.errors import FormatError, ParameterError
 from intergen_phys.formats.bvh import read_bvh
@@ -181,6 +180,8 @@ def sampler_to_clip(
         features = normalizer.denormalize(features)
     joints = features_to_joints(features)
     if smooth_sigma > 0:
+        from scipy.ndimage import gaussian_filter1d  # here: a third of a second to import, rarely needed
+
         joints = gaussian_filter1d(joints, smooth_sigma, axis=1, mode="nearest")
     check_world(joints, str(path))
     return Clip(joints=joints, fps=FPS, text=text, features=np.ascontiguousarray(features),

@@ -5,7 +5,6 @@ from __future__ import annotations
 from fractions import Fraction
 
 import numpy as np
-from scipy.signal import resample_poly
 
 #: resample_poly's default FIR spans 10 * max(up, down) input samples on each side.
 _FILTER_HALF_WIDTH = 10
@@ -33,6 +32,10 @@ def resample_frames(x: np.ndarray, fps_in: float, fps_out: float, axis: int = 0)
         left = 2 * data[:1] - data[1 : pad + 1][::-1]
         right = 2 * data[-1:] - data[-pad - 1 : -1][::-1]
         data = np.concatenate([left, data, right])
+    # imported here: scipy.signal takes a second to import, and every command imports this module
+    # (through ``convert``), while only a conversion that changes the frame rate needs it
+    from scipy.signal import resample_poly
+
     out = resample_poly(data, up, down, axis=0, padtype="line")
     out_length = -(-length * up // down)
     return np.moveaxis(out[k * up : k * up + out_length], 0, axis)

@@ -37,7 +37,9 @@ def pack(values: np.ndarray) -> dict:
     if ints.ndim and ints.shape[0] > 1:
         ints = np.concatenate([ints[:1], np.diff(ints, axis=0)], axis=0)
     planes = ints.reshape(-1).view(np.uint8).reshape(-1, 4).T.copy()
-    return {"shape": list(values.shape), "data": base64.b64encode(zlib.compress(planes.tobytes(), 9)).decode("ascii")}
+    # zlib level 6: level 9 made a 300-frame clip's payload 11 % smaller in 5x the time (30 ms, a third of
+    # the clip's whole audit)
+    return {"shape": list(values.shape), "data": base64.b64encode(zlib.compress(planes.tobytes(), 6)).decode("ascii")}
 
 
 def unpack(packed: dict) -> np.ndarray:
