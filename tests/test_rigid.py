@@ -209,6 +209,8 @@ def test_feet_move_no_faster_than_the_clip_they_began_from():
     assert 0.8 * RIGID.rigid.max_foot_speed_mps < fastest <= 1.03 * RIGID.rigid.max_foot_speed_mps
     with pytest.raises(IntergenPhysError, match="speed_reference"):
         project(popped, FPS, RIGID, speed_reference=clean[:, :10])
+    with pytest.raises(IntergenPhysError, match="speed_reference: only the rigid"):
+        project(popped, FPS, ProjectionParams(), speed_reference=clean)
 
 
 def test_real_contact_is_kept_on_the_real_handshake():

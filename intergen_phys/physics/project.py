@@ -415,7 +415,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
     bodies instead of the clip's median lengths (the rigid strength only).
     ``speed_reference`` (P, T, 22, 3): the clip whose fastest feet bound the rigid strength's
     feet (default ``joints``; a rigid solve that finishes another strength's projection passes
-    the clip that one began from: see :func:`.rigid.solve`).
+    the clip that one began from: see :func:`.rigid.solve`; the rigid strength only).
     """
     joints = check_joints(joints)
     movable = tuple(True for _ in range(joints.shape[0])) if movable is None else tuple(bool(m) for m in movable)
@@ -433,6 +433,12 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
                 or (rest_lengths <= 0).any():
             raise IntergenPhysError(f"rest_lengths: expected positive finite (persons, 21) = ({joints.shape[0]}, 21) "
                                     f"bone lengths, got shape {rest_lengths.shape}")
+    if speed_reference is not None:
+        if params.strength != "rigid":
+            raise IntergenPhysError("speed_reference: only the rigid strength bounds its feet' speed")
+        speed_reference = check_joints(speed_reference)
+        if speed_reference.shape != joints.shape:
+            raise IntergenPhysError(f"speed_reference: expected shape {joints.shape}, got {speed_reference.shape}")
     began = time.perf_counter()
     scene = scene_for(joints) if rest_lengths is None else build_scene(rest_lengths, persons=joints.shape[0])
     before = _diagnose(joints, scene)
@@ -443,10 +449,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         contact = toe_contacts(joints, fps, params)
         if contacts is not None:
             contact |= np.asarray(contacts, dtype=bool)
-        reference = None if speed_reference is None else check_joints(speed_reference)
-        if reference is not None and reference.shape != joints.shape:
-            raise IntergenPhysError(f"speed_reference: expected shape {joints.shape}, got {reference.shape}")
-        solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=reference)
+        solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference)
         out, relaxed_frames = solved.joints, int(solved.relaxed.sum())
     elif params.strength == "simulation":
         out = _kinematic(joints, fps, params, scene, contacts, movable, separate=False, iterations=1)

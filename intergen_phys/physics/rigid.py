@@ -173,9 +173,9 @@ class FootSpeedLimit(mink.Limit):
     may overshoot in a corner direction by up to 24 % and the next ones bring the body back to the
     ball's surface (the solve iterates while a body is more than 2 % outside, :meth:`exceeded`);
     faces set inside the ball instead (at 1 / 1.24 of the radius) slowed a walk's own swings by a
-    fifth. The pull-back is at most one radius; in a
-    relaxed solve (one that must succeed) a bound already used up only stops the body (never
-    below 0): not moving always satisfies it, so the limit never makes a solve infeasible."""
+    fifth. The pull-back is at most one radius; in a relaxed solve (one that must succeed) a bound
+    already used up only stops the body (never below 0): not moving always satisfies it, so the
+    limit never makes a solve infeasible."""
 
     _DIRECTIONS = np.array([v for v in np.ndindex(3, 3, 3) if sum(abs(np.array(v) - 1)) in (1, 3)], dtype=float) - 1
     _DIRECTIONS /= np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)
@@ -192,7 +192,7 @@ class FootSpeedLimit(mink.Limit):
     def begin_frame(self, configuration: mink.Configuration) -> None:
         """The frame's travel counts from where ``configuration`` has the bodies now."""
         self.start = configuration.data.xpos[self.bodies].copy()
-        self.cuts: list[list[np.ndarray]] = [[] for _ in self.bodies]
+        self.cuts = [[] for _ in self.bodies]
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         if self.start is None or not len(self.bodies):

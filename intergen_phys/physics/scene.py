@@ -51,6 +51,7 @@ PREFIXES = ("a_", "b_")
 ATTACHED_PARENTS = tuple(j for j in range(NUM_JOINTS) if len(CHILDREN[j]) > 1)  # pelvis, spine3
 HELPER_CHILDREN = tuple(c for p in ATTACHED_PARENTS for c in CHILDREN[p])
 DEFAULT_MARGIN_M = 0.02
+SCENE_NAME = "intergen_phys_two_person"  # the compiled scene's model name
 COLORS = ((0.25, 0.45, 0.85, 1.0), (0.9, 0.55, 0.2, 1.0))
 
 # (name, body joint, (start joint, start offset), (end joint, end offset), radius), metres,
@@ -212,7 +213,7 @@ def _person_offsets(lengths: np.ndarray | None, persons: int) -> np.ndarray:
 
 
 def build_spec(lengths: np.ndarray | None = None, persons: int = 2, margin: float = DEFAULT_MARGIN_M,
-               name: str = "intergen_phys_two_person") -> mujoco.MjSpec:
+               name: str = SCENE_NAME) -> mujoco.MjSpec:
     """The scene as an ``MjSpec``: floor, lights, cameras and ``persons`` humanoids.
 
     ``lengths`` ``(persons, 21)`` bone lengths (m, ``BONES`` order); ``None`` uses the
@@ -325,7 +326,7 @@ def _template(persons: int, margin: float) -> _Template:
     """The template of a scene kind, made on first use (call under :data:`_TEMPLATE_LOCK`)."""
     key = (persons, float(margin))
     if key not in _TEMPLATES:
-        spec = _world_spec("intergen_phys_two_person")
+        spec = _world_spec(SCENE_NAME)
         people = [_add_person(spec, PREFIXES[p], p, margin) for p in range(persons)]
         for person, offsets in zip(people, _person_offsets(None, persons)):
             _size_person(*person, offsets)
