@@ -107,7 +107,8 @@ def test_a_frame_without_a_collision_solution_is_solved_without_the_collision_li
 def _mink_form(movable):
     """``BoxedQP.velocity``'s solve in mink's own form, from the solve's definition rather than the
     reduced QP's fields: the held persons' and the leaf joints' dofs frozen by equality rows, the
-    ball joints' speeds by ``mink.VelocityLimit``, the roots' box as two general rows per dof."""
+    ball joints' speeds by ``mink.VelocityLimit``, the roots' box as two general rows per dof; the
+    branching bodies' helper joints (``*_attach``) frozen too."""
     import mink
     from mink.limits.limit import Constraint
 
@@ -121,7 +122,7 @@ def _mink_form(movable):
         leaves = {f"{PREFIXES[p]}{JOINT_NAMES[j]}" for p in range(len(movable)) for j in LEAVES}
         held = tuple(PREFIXES[p] for p, free in enumerate(movable) if not free)
         frozen = [int(model.jnt_dofadr[j]) + k for j, name in enumerate(names)
-                  if name in leaves or name.startswith(held or ("-",)) for k in range(3 if model.jnt_type[j] else 6)]
+                  if name in leaves or name.endswith("_attach") or name.startswith(held or ("-",)) for k in range(3 if model.jnt_type[j] else 6)]
         speeds = mink.VelocityLimit(model, {name: np.full(3, RIGID.rigid.max_joint_speed_rad_s)
                                             for j, name in enumerate(names) if model.jnt_type[j] == 1})
         lower, upper = roots.bounds(configuration, dt)
@@ -361,3 +362,45 @@ def test_the_project_command_projects_a_folder_in_worker_processes(tmp_path, cap
             {k: v for k, v in two.meta["projection"].items() if k != "seconds"}
     assert main(["project", str(folder), "--out", str(tmp_path / "three"), "--workers", "0"]) == EXIT_BAD_INPUT
     assert "--workers must be >= 1" in capsys.readouterr().err and not (tmp_path / "three").exists()
+
+
+def _capsule_ends(scene, qpos):
+    """Both ends ``(T, ngeom, 2, 3)`` (m, Z-up) of every geom of ``scene`` at ``qpos`` (a sphere's
+    are its centre twice)."""
+    from intergen_phys.physics.scene import run_poses
+
+    poses = run_poses(scene, qpos)
+    axis = poses.geom_xmat[..., :, 2] * scene.model.geom_size[None, :, 1:2]
+    return np.stack([poses.geom_xpos + axis, poses.geom_xpos - axis], axis=2)
+
+
+@pytest.mark.parametrize("source", ["synthetic", "handshake"])
+def test_the_solve_collides_the_bodies_the_audit_sees(source):
+    """The solve's own capsules are where the audit puts them when it retargets the solved joints:
+    the trunk capsules on the branching bodies (hips, belly, shoulders, upper chest) within 1 mm,
+    every other capsule (a foot's twist is the solve's own) within 1.5 cm. With the branching
+    bodies' helper joints left free, the solve turned the trunk capsules away from collisions by
+    2-8 cm that the audit then saw."""
+    from intergen_phys.physics.project import toe_contacts
+    from intergen_phys.physics.retarget import retarget, scene_for
+    from intergen_phys.physics.rigid import solve
+
+    if source == "synthetic":  # pressed 3 cm into each other, bones noisy as a network's
+        pair = _pair_at(-0.03)
+        pair = stretch(pair, 0.015, np.random.default_rng(1))
+    else:
+        from intergen_phys.formats.convert import bvh_to_clip
+
+        clip = bvh_to_clip([need(CMU / "pairs" / "18_01.bvh"), need(CMU / "pairs" / "19_01.bvh")])
+        pair = clip.joints.astype(np.float64)
+    scene = scene_for(pair)
+    solved = solve(scene, pair, FPS, toe_contacts(pair, FPS, RIGID), (True, True), RIGID.rigid)
+    ends = _capsule_ends(scene, solved.qpos)
+    seen = _capsule_ends(scene, retarget(scene, solved.joints))
+    apart = np.minimum(np.linalg.norm(ends - seen, axis=-1).max(-1),
+                       np.linalg.norm(ends - seen[:, :, ::-1], axis=-1).max(-1)).max(axis=0)  # (ngeom,)
+    names = [scene.model.geom(g).name for g in range(scene.model.ngeom)]
+    trunk = [g for g, name in enumerate(names) if name[2:] in ("hips", "belly", "shoulders", "upper_chest")]
+    assert len(trunk) == 8
+    assert apart[trunk].max() < 1e-3
+    assert apart.max() < 0.015

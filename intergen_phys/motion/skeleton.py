@@ -29,6 +29,7 @@ HIPS: tuple[int, int] = (1, 2)
 KNEES: tuple[int, int] = (4, 5)
 ANKLES: tuple[int, int] = (7, 8)
 TOES: tuple[int, int] = (10, 11)  # SMPL's L_foot / R_foot: the toe joints
+ELBOWS: tuple[int, int] = (18, 19)
 WRISTS: tuple[int, int] = (20, 21)
 
 #: Kinematic chains as the official losses and plots use them (right leg, left leg,

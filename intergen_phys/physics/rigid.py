@@ -6,7 +6,8 @@ person: bone-length std 0 up to float error. Per frame, warm-started from the pr
 solution, differential inverse kinematics (mink, the ``daqp`` QP solver) moves both persons'
 roots and joint angles to
 
-* **track** the clip's joints (a position task per SMPL joint body, ``track_cost``), with a
+* **track** the clip's joints (a position task per SMPL joint body, ``track_cost``; the elbows
+  and wrists at ``forearm_cost``: the hands, which carry the touches, extend the forearms), with a
   small posture task toward the frame's retargeted angles (``posture_cost``: the joint twist
   positions cannot see), and the ankles' orientation as the audit's retargeting derives it
   (``foot_orientation_cost``), its twist about the foot's axis kept continuous
@@ -37,6 +38,10 @@ subject to (mink limits):
 * a held person (not ``movable``) frozen exactly where the clip has it (a DOF-freezing
   equality constraint), so the other resolves every contact.
 
+The helper joints at the branching bodies (pelvis, spine3) are held at one rotation per person
+(:func:`rest_attach`, the clip's median child directions), so the trunk capsules are where the
+audit puts them when it retargets the solved joints: the solve collides the bodies the audit sees.
+
 Deterministic: the QP is solved to the same answer from the same warm start.
 """
 
@@ -51,14 +56,26 @@ import numpy as np
 from mink.limits.collision_avoidance_limit import compute_contact_normal_jacobian
 from mink.limits.limit import Constraint
 
-from intergen_phys.motion.skeleton import ANKLES, FOOT_JOINTS, JOINT_NAMES, NUM_JOINTS, TOES, WRISTS, fastest_foot_mps
-from intergen_phys.physics.frame import to_zup
+from intergen_phys.motion.rotations import inverse_kinematics, kabsch, matrix_to_quaternion, minimal_rotation
+from intergen_phys.motion.skeleton import (
+    ANKLES,
+    CHILDREN,
+    ELBOWS,
+    FOOT_JOINTS,
+    JOINT_NAMES,
+    NUM_JOINTS,
+    TOES,
+    WRISTS,
+    fastest_foot_mps,
+)
+from intergen_phys.physics.frame import rotations_to_zup, to_zup
 from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import joints_from_bodies, retarget
-from intergen_phys.physics.scene import HAND_SEGMENTS, PREFIXES, Scene
+from intergen_phys.physics.scene import ATTACHED_PARENTS, HAND_SEGMENTS, HELPER_CHILDREN, PREFIXES, Scene
 
 HEAD = 15
-LEAVES = (*TOES, HEAD, *WRISTS)  # joints without a child: their rotation is the retargeting's (identity)
+LEAVES = (*TOES, HEAD, *WRISTS)
+FOREARM_JOINTS = (*ELBOWS, *WRISTS)  # joints without a child: their rotation is the retargeting's (identity)
 #: dofs and qpos entries of MuJoCo's joint types (free, ball, slide, hinge)
 _DOF_WIDTH = {0: 6, 1: 3, 2: 1, 3: 1}
 _QPOS_WIDTH = {0: 7, 1: 4, 2: 1, 3: 1}
@@ -70,7 +87,11 @@ class RigidParams:
 
     iterations_per_frame: int = 2
     track_cost: float = 1.0
-    wrist_cost: float = 10.0  # the wrists carry the touches: a pinned foot moves the body, not the hands
+    # The forearms (elbows and wrists) carry the touches: the hand capsule extends the forearm
+    # beyond the wrist, so a touch is kept only where the elbow is kept too (the real handshake's
+    # contact frames moved by 9 % with the wrists alone at this cost); a pinned foot moves the
+    # body, not the hands.
+    forearm_cost: float = 10.0
     max_iterations_per_frame: int = 6
     foot_orientation_cost: float = 3.0
     planted_cost: float = 30.0
@@ -402,6 +423,32 @@ def _body_poses(scene: Scene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return xpos, xquat
 
 
+def rest_attach(scene: Scene, person_joints: np.ndarray, person: int) -> dict[int, np.ndarray]:
+    """One rotation per helper joint of ``person`` (``HELPER_CHILDREN``; quaternions ``(4,)``
+    w, x, y, z, MuJoCo's frame) that holds the branching bodies' children at the clip's own
+    median directions (``person_joints`` ``(T, 22, 3)``, m, Y-up), chosen so that the audit's
+    retargeting of any pose with these rotations gives them back with the same body orientation.
+
+    The retargeting fits a branching body's orientation to its children's directions (Kabsch) and
+    puts each child exactly by a minimal rotation: directions ``e_c`` whose Kabsch fit to the rest
+    directions is the identity, with minimal rotations from the rest offsets onto them, are a fixed
+    point of that (the clip's median directions, turned by the inverse of their own fit)."""
+    offsets = scene.offsets[person]
+    _, attach = inverse_kinematics(person_joints, offsets, exact_children=True)
+    out: dict[int, np.ndarray] = {}
+    for parent in ATTACHED_PARENTS:
+        kids = list(CHILDREN[parent])
+        rest = offsets[kids] / np.linalg.norm(offsets[kids], axis=-1, keepdims=True)
+        seen = np.einsum("tkij,kj->tki", attach[:, kids], rest)  # the children's directions in the body
+        median = np.median(seen, axis=0)
+        median /= np.linalg.norm(median, axis=-1, keepdims=True)
+        directions = median @ kabsch(rest, median)  # = fit^T d per row: their own fit is the identity
+        rotations = minimal_rotation(rest, directions)
+        quats = matrix_to_quaternion(rotations_to_zup(rotations))
+        out.update({c: q for c, q in zip(kids, quats)})
+    return out
+
+
 def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
           params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
@@ -416,6 +463,16 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     speed_reference = joints if speed_reference is None else speed_reference
     model = scene.model
     target_q = retarget(scene, joints)
+    # The helper joints at the branching bodies (pelvis, spine3) are held at one rotation per
+    # person: the trunk capsules on those bodies (hips, belly, shoulders, upper chest) are then
+    # placed by the joints alone, as the audit's retargeting of the solved joints places them.
+    # Left free, they let a body turn its trunk geoms away from a collision that the audit then
+    # sees (7.7 cm on the real handshake's hips).
+    for p in range(persons):
+        if movable[p]:
+            for c, quat in rest_attach(scene, joints[p], p).items():
+                a = scene.attach_qpos[p, c]
+                target_q[:, a:a + 4] = quat
     targets = to_zup(joints)  # (P, T, 22, 3)
     contact = fill_gaps(contact, params.contact_gap_frames)
     pinning = FootPins(persons, params.catch_up_mps, fps, stepping=params.stepping)
@@ -427,7 +484,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     toe_bodies = [scene.joint_body[p, toe] for p in range(persons) for toe in TOES]
     bodies = np.concatenate([scene.joint_body[:persons].ravel(), toe_bodies])
     per_joint = np.full(NUM_JOINTS, params.track_cost)
-    per_joint[list(WRISTS)] = params.wrist_cost
+    per_joint[list(FOREARM_JOINTS)] = params.forearm_cost
     costs = np.concatenate([np.tile(per_joint, persons), np.zeros(len(toe_bodies))])
     positions = BodyPositionsTask(bodies, costs)
     posture = mink.PostureTask(model, cost=params.posture_cost)
@@ -458,12 +515,14 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     # The clip's own pelvis travel per frame (m, per axis): what the root may travel, plus the catch-up.
     pelvis_travel = np.abs(np.diff(targets[movers, :, 0], axis=1, prepend=targets[movers, :1, 0]))
     frozen = [d for p in range(persons) if not movable[p] for d in _person_dofs(scene, p)]
+    attached = [d for p in movers for c in HELPER_CHILDREN
+                for d in _joint_dofs(scene, f"{PREFIXES[p]}{JOINT_NAMES[c]}_attach")]
     limited = movers if params.limit_foot_speed else []
     feet = FootSpeedLimit(model, [scene.joint_body[p, j] for p in limited for j in FOOT_JOINTS],
                           [foot_speed_cap_mps(speed_reference[p], fps, params) / fps  # m per frame
                            for p in limited for _ in FOOT_JOINTS])
     limits.append(feet)
-    qp = BoxedQP(model.nv, sorted(set(frozen) | set(leaves)), balls, params.max_joint_speed_rad_s)
+    qp = BoxedQP(model.nv, sorted(set(frozen) | set(leaves) | set(attached)), balls, params.max_joint_speed_rad_s)
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
     toe_offsets = model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
