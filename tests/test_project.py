@@ -439,11 +439,12 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     from intergen_phys.physics.project import ProjectionParams, ProjectionResult
     from intergen_phys.sampling.projection import Projection
 
-    calls = []
+    calls, smoothing = [], []
 
     def fake_project(joints, fps, params, contacts=None, movable=None, speed_reference=None):
         reference = None if speed_reference is None else speed_reference[0, 0, 0, 0]
         calls.append((params.strength, joints[0, 0, 0, 0], movable) + ((reference,) if reference is not None else ()))
+        smoothing.append(params.rigid.smoothing_s)
         return ProjectionResult(joints + 1.0, {"method": params.strength})
 
     monkeypatch.setattr(projection_module, "project", fake_project)
@@ -452,6 +453,7 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
 
     def run(projection, k):
         calls.clear()
+        smoothing.clear()
         hook = hook_module.ProjectionHook(identity, projection, steps=10, held=(1,))
         return hook.change(0, features, joints, k=k, t=0), hook.diagnostics[0]
 
@@ -460,6 +462,12 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     assert calls == [("kinematic", 0.0, (True, False)), ("rigid", 1.0, (True, False), 0.0)]
     np.testing.assert_array_equal(out, joints + 2.0)
     assert [d.get("finish", False) for d in diagnostics] == [False, True]
+    # the finish alone tracks the step's joints smoothed over time (one frame at 30 fps)
+    assert smoothing == [0.0, projection_module.FINISH_SMOOTHING_S] and smoothing[1] == pytest.approx(1 / 30)
+    run(Projection("end2", finish_smoothing_s=0.0), k=0)
+    assert smoothing == [0.0, 0.0]
+    with pytest.raises(ParameterError, match="finish_smoothing_s must be 0 or more seconds"):
+        Projection("end2", finish_smoothing_s=-0.1)
     assert run(Projection("end2"), k=1)[0][0, 0, 0, 0] == 1.0 and calls == [("kinematic", 0.0, (True, False))]
     run(Projection("end2", finish="none"), k=0)
     assert [c[0] for c in calls] == ["kinematic"]

@@ -122,7 +122,8 @@ def _mink_form(movable):
         leaves = {f"{PREFIXES[p]}{JOINT_NAMES[j]}" for p in range(len(movable)) for j in LEAVES}
         held = tuple(PREFIXES[p] for p, free in enumerate(movable) if not free)
         frozen = [int(model.jnt_dofadr[j]) + k for j, name in enumerate(names)
-                  if name in leaves or name.endswith("_attach") or name.startswith(held or ("-",)) for k in range(3 if model.jnt_type[j] else 6)]
+                  if name in leaves or name.endswith("_attach") or name.startswith(held or ("-",))
+                  for k in range(3 if model.jnt_type[j] else 6)]
         speeds = mink.VelocityLimit(model, {name: np.full(3, RIGID.rigid.max_joint_speed_rad_s)
                                             for j, name in enumerate(names) if model.jnt_type[j] == 1})
         lower, upper = roots.bounds(configuration, dt)
@@ -404,3 +405,75 @@ def test_the_solve_collides_the_bodies_the_audit_sees(source):
     assert len(trunk) == 8
     assert apart[trunk].max() < 1e-3
     assert apart.max() < 0.015
+
+
+def test_smoothing_takes_the_shake_out_and_keeps_the_steps():
+    """``smoothing_s`` (the sampling finish's one frame): a walk whose every joint shakes by
+    +-1.5 cm from frame to frame (a network's prediction) comes out under the real-capture
+    thresholds of the jitter and teleport flags, and its swings keep their height; without the
+    smoothing the shake stays."""
+    from intergen_phys.physics.metrics import shipped_thresholds
+
+    thresholds = shipped_thresholds()
+    clean = walk(90)[None].astype(np.float64)
+    shake = 0.015 * np.where(np.arange(90) % 2, 1.0, -1.0)[None, :, None, None] * np.array([1.0, 0.3, 1.0])
+    shaken = clean + shake
+    assert measure(shaken, FPS).metrics["jitter_relative"] > thresholds["jitter_relative"]
+    smooth = replace(RIGID, rigid=replace(RIGID.rigid, smoothing_s=1 / 30))
+    out = project(shaken, FPS, smooth).joints
+    metrics = measure(out, FPS).metrics
+    assert metrics["jitter_relative"] < thresholds["jitter_relative"]
+    assert metrics["pelvis_accel_max"] < thresholds["pelvis_accel_max"]
+    swing = clean[0, :, 10, 1].max() - clean[0, :, 10, 1].min()
+    # measured 1.11x (0.66x at 4 frames' smoothing)
+    assert 0.9 * swing < out[0, :, 10, 1].max() - out[0, :, 10, 1].min() < 1.2 * swing
+    kept = measure(project(shaken, FPS, RIGID).joints, FPS).metrics
+    assert kept["jitter_relative"] > thresholds["jitter_relative"]
+
+
+def test_a_root_bounded_in_acceleration_does_not_jump_with_the_clip():
+    """``max_root_accel_mps2`` (the sampling finish's 20 m/s^2): a walk whose whole body jumps
+    30 cm sideways for one frame and back (a network's teleport) comes out under the teleport
+    flag's real-capture threshold, the root's second difference within the bound on each axis;
+    without the bound it jumps; the walk itself is still tracked."""
+    from intergen_phys.physics.metrics import shipped_thresholds
+
+    limit = shipped_thresholds()["pelvis_accel_max"]
+    clean = walk(60)[None].astype(np.float64)
+    jumped = clean.copy()
+    jumped[0, 30] += np.array([0.3, 0.0, 0.0])
+    bounded = replace(RIGID, rigid=replace(RIGID.rigid, max_root_accel_mps2=20.0))
+    out = project(jumped, FPS, bounded).joints
+    accel = np.abs(out[0, 2:, 0] - 2 * out[0, 1:-1, 0] + out[0, :-2, 0]) * FPS**2  # (T-2, 3), m/s^2
+    assert accel.max() <= 20.0 * 1.05
+    assert measure(out, FPS).metrics["pelvis_accel_max"] < limit
+    assert measure(project(jumped, FPS, RIGID).joints, FPS).metrics["pelvis_accel_max"] > limit
+    assert np.linalg.norm(out[0, :, 0] - clean[0, :, 0], axis=-1).mean() < 0.03
+
+
+def test_a_bounded_root_still_stops_at_a_held_person(monkeypatch):
+    """Walkers at 1.2 and 2 m/s into a person held where it stands: the acceleration box would
+    carry them on, so the collision rows look as far as the box reaches, and a frame whose QP
+    then has no solution is loosened to let the root stop (counted here) before any is solved
+    without the collision limits. They end no deeper in the held person than without the bound
+    (measured 1.4 and 5.9 cm against 3.0 and 14.3; at 3 m/s the bound is worse, 15.9 against
+    3.4 cm: the README says so)."""
+    from intergen_phys.physics import rigid
+
+    loosened = {"n": 0}
+    original = rigid.RootTravelLimit.loosen
+
+    def counting(self):
+        loosened["n"] += 1
+        original(self)
+
+    monkeypatch.setattr(rigid.RootTravelLimit, "loosen", counting)
+    bounded = replace(RIGID, rigid=replace(RIGID.rigid, max_root_accel_mps2=20.0))
+    for speed in (1.2, 2.0):
+        pair = np.stack([_standing(45, offset=(0.0, 0.0, 0.3)), walk(45, speed=speed, start=(0.0, -1.0))])
+        pair = pair.astype(np.float64)
+        assert measure(pair, FPS).metrics["penetration_max_m"] > 0.15  # the clip walks 18 cm into it
+        depth = measure(project(pair, FPS, bounded, movable=(False, True)).joints, FPS).metrics["penetration_max_m"]
+        free = measure(project(pair, FPS, RIGID, movable=(False, True)).joints, FPS).metrics["penetration_max_m"]
+        assert depth <= free
+    assert loosened["n"] > 0

@@ -6,7 +6,8 @@ person: bone-length std 0 up to float error. Per frame, warm-started from the pr
 solution, differential inverse kinematics (mink, the ``daqp`` QP solver) moves both persons'
 roots and joint angles to
 
-* **track** the clip's joints (a position task per SMPL joint body, ``track_cost``; the elbows
+* **track** the clip's joints (smoothed over time first where ``smoothing_s`` asks: :func:`smoothed`;
+  the sampling finish does) (a position task per SMPL joint body, ``track_cost``; the elbows
   and wrists at ``forearm_cost``: the hands, which carry the touches, extend the forearms), with a
   small posture task toward the frame's retargeted angles (``posture_cost``: the joint twist
   positions cannot see), and the ankles' orientation as the audit's retargeting derives it
@@ -30,7 +31,9 @@ subject to (mink limits):
   the root's travel per frame by the clip's own pelvis travel in that frame plus
   ``root_catch_up_mps`` / fps on each axis (:class:`RootTravelLimit`): a root held back by a
   pinned foot or a collision returns to the clip's path at that speed when released, instead of
-  jumping there in one frame;
+  jumping there in one frame; with ``max_root_accel_mps2`` (the sampling finish's) also how fast
+  the root gains or loses speed (:class:`RootTravelLimit`), the collision rows then looking as
+  far as the root may be carried;
 * every foot joint (ankles, toes) of a movable person within the speed the clip gives that
   person's fastest foot joint (:func:`foot_speed_cap_mps`, at least a step's, at most real
   capture's; :class:`FootSpeedLimit`): holding, stepping and releasing feet never makes one
@@ -103,6 +106,12 @@ class RigidParams:
     max_joint_speed_rad_s: float = 25.0
     catch_up_mps: float = 0.5
     root_catch_up_mps: float = 1.0  # the root's speed beyond the clip's pelvis speed, per axis
+    # How fast a root gains or loses speed, at most (m/s^2, per axis; inf, the default: no bound,
+    # for captures and finished clips): real capture's pelvis stays within about 3.5 g at 30 fps,
+    # landings included, and a network's prediction jumps (the teleport flag's threshold is 1.5x
+    # real capture's 95th percentile, 49.6 m/s^2). The sampling finish sets it
+    # (``sampling.projection.FINISH_ROOT_ACCEL_MPS2``).
+    max_root_accel_mps2: float = np.inf
     foot_twist_rad_s: float = 20.0  # the ankle target's twist about the foot's own axis, at most
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
@@ -115,6 +124,11 @@ class RigidParams:
     limit_foot_speed: bool = True
     max_foot_speed_mps: float = 12.0
     min_foot_speed_mps: float = 2.0
+    # The tracked joints of a movable person smoothed over time first (a Gaussian of this
+    # standard deviation, s; 0: as given, the default, for captures and finished clips): a body
+    # does not shake from frame to frame, and a network's prediction does. The sampling finish
+    # sets it (``sampling.projection.FINISH_SMOOTHING_S``).
+    smoothing_s: float = 0.0
 
 
 class BodyPositionsTask(mink.Task):
@@ -244,31 +258,67 @@ class RootTravelLimit:
     from where the previous frame left it by at most ``bound`` (m, per world axis; set per frame
     by :meth:`begin_frame`), and it may turn by at most ``max_turn_rad_s`` x ``dt`` per solve.
 
-    A frame takes several solves: the box is on the frame's whole travel (what is left of it in
-    each solve), never below zero, so not moving at all always satisfies it. The free joint's
-    first three velocity dofs are world-frame translation (MuJoCo), so the box is exact, and it
-    is one bound per dof (:meth:`bounds`): the QP takes it as simple bounds, not as rows."""
+    With ``max_accel_m`` (m per frame per frame, per axis) the frame's travel also stays within
+    that of the previous frame's travel, both ways: a root gains and loses speed at most that
+    fast, so it does not jump with a clip that jumps (where the two boxes do not meet, the
+    travel of the acceleration box nearest the clip's). Such a box need not hold 0:
+    where it leaves the QP no solution, :meth:`loosen` lets the root stand still again.
 
-    def __init__(self, model: mujoco.MjModel, joints: list[int], max_turn_rad_s: float):
+    A frame takes several solves: the box is on the frame's whole travel (what is left of it in
+    each solve); without the acceleration box (or loosened) never below zero, so not moving at
+    all always satisfies it. The free joint's first three velocity dofs are world-frame
+    translation (MuJoCo), so the box is exact, and it is one bound per dof (:meth:`bounds`): the
+    QP takes it as simple bounds, not as rows."""
+
+    def __init__(self, model: mujoco.MjModel, joints: list[int], max_turn_rad_s: float,
+                 max_accel_m: float = np.inf):
         self.qpos = [int(model.jnt_qposadr[j]) for j in joints]
         # the root dofs: 3 translations, then 3 turns per root
         self.dofs = np.array([int(model.jnt_dofadr[j]) + axis for j in joints for axis in range(6)], dtype=int)
         self.max_turn = max_turn_rad_s
-        self.start = np.zeros((len(joints), 3))
-        self.bound = np.full((len(joints), 3), np.inf)
+        self.max_accel = max_accel_m
+        self.start: np.ndarray | None = None
+        self.upper = np.full((len(joints), 3), np.inf)  # this frame's travel (m, per axis), at most
+        self.lower = -self.upper  # ... and at least
+        self.strict = False  # whether the box may exclude standing still (see loosen)
+
+    def _roots(self, configuration: mink.Configuration) -> np.ndarray:
+        return np.array([configuration.q[a:a + 3] for a in self.qpos]).reshape(-1, 3)
 
     def begin_frame(self, configuration: mink.Configuration, bound: np.ndarray) -> None:
         """The roots start the frame where ``configuration`` holds them; ``bound`` ``(R, 3)`` (m)."""
-        self.start = np.array([configuration.q[a:a + 3] for a in self.qpos]).reshape(-1, 3)
-        self.bound = np.asarray(bound, dtype=float).reshape(-1, 3)
+        start = self._roots(configuration)
+        bound = np.asarray(bound, dtype=float).reshape(-1, 3)
+        self.upper, self.lower, self.strict = bound, -bound, False
+        if self.start is not None and np.isfinite(self.max_accel):
+            previous = start - self.start  # the previous frame's travel
+            upper = np.minimum(bound, previous + self.max_accel)
+            lower = np.maximum(-bound, previous - self.max_accel)
+            apart = lower > upper
+            # the acceleration wins: as near the clip's box as the root can get
+            nearest = np.clip(np.clip(previous, -bound, bound), previous - self.max_accel, previous + self.max_accel)
+            self.upper, self.lower = np.where(apart, nearest, upper), np.where(apart, nearest, lower)
+            self.strict = True
+        self.start = start
+
+    def reach(self) -> float:
+        """The farthest (m) a root's box lets it travel this frame."""
+        if not len(self.qpos):
+            return 0.0
+        return float(np.linalg.norm(np.maximum(np.abs(self.upper), np.abs(self.lower)), axis=1).max())
+
+    def loosen(self) -> None:
+        """This frame's box widened to hold standing still (its QP had no solution)."""
+        self.upper, self.lower, self.strict = np.maximum(self.upper, 0.0), np.minimum(self.lower, 0.0), False
 
     def bounds(self, configuration: mink.Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """The lowest and highest step ``(6 R,)`` of :attr:`dofs` in this solve (m and rad)."""
-        travelled = np.array([configuration.q[a:a + 3] for a in self.qpos]).reshape(-1, 3) - self.start
+        travelled = self._roots(configuration) - self.start
         turn = np.full_like(travelled, self.max_turn * dt)
-        upper = np.concatenate([np.maximum(self.bound - travelled, 0.0), turn], axis=1).ravel()
-        lower = np.concatenate([np.maximum(self.bound + travelled, 0.0), turn], axis=1).ravel()
-        return -lower, upper
+        upper, lower = self.upper - travelled, travelled - self.lower
+        if not self.strict:
+            upper, lower = np.maximum(upper, 0.0), np.maximum(lower, 0.0)
+        return (-np.concatenate([lower, turn], axis=1).ravel(), np.concatenate([upper, turn], axis=1).ravel())
 
 
 class BoxedQP:
@@ -423,6 +473,21 @@ def _body_poses(scene: Scene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return xpos, xquat
 
 
+def smoothed(joints: np.ndarray, fps: float, sigma_s: float, movable: tuple[bool, ...]) -> np.ndarray:
+    """``joints`` ``(P, T, 22, 3)`` with each movable person's trajectories smoothed over time by a
+    Gaussian of ``sigma_s`` seconds at ``fps`` (the ends held as they are: ``nearest``); the others,
+    and everything when ``sigma_s`` is 0, as given."""
+    if sigma_s <= 0 or joints.shape[1] < 2:
+        return joints
+    from scipy.ndimage import gaussian_filter1d  # scipy.ndimage costs an import only where used
+
+    out = np.array(joints, dtype=np.float64, copy=True)
+    for p, free in enumerate(movable):
+        if free:
+            out[p] = gaussian_filter1d(out[p], sigma_s * fps, axis=0, mode="nearest")
+    return out
+
+
 def rest_attach(scene: Scene, person_joints: np.ndarray, person: int) -> dict[int, np.ndarray]:
     """One rotation per helper joint of ``person`` (``HELPER_CHILDREN``; quaternions ``(4,)``
     w, x, y, z, MuJoCo's frame) that holds the branching bodies' children at the clip's own
@@ -461,6 +526,10 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     projection is bounded by the clip that projection began from."""
     persons, frames = joints.shape[:2]
     speed_reference = joints if speed_reference is None else speed_reference
+    # A held toe stays at the clip's own toe height: smoothing lifts a planted toe toward its
+    # swings (on 32 sampled predictions, float flags 0 -> 4 of 32 where the smoothed height was held).
+    toe_height = to_zup(joints[:, :, list(TOES)])[..., 2]  # (P, T, 2)
+    joints = smoothed(joints, fps, params.smoothing_s, movable)
     model = scene.model
     target_q = retarget(scene, joints)
     # The helper joints at the branching bodies (pelvis, spine3) are held at one rotation per
@@ -511,7 +580,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
              for d in _joint_dofs(scene, model.joint(j).name)]
     movers = [p for p in range(persons) if movable[p]]
     roots = [j for p in movers for j in _person_joints(scene, p) if int(model.jnt_type[j]) == 0]
-    root_limit = RootTravelLimit(model, roots, params.max_joint_speed_rad_s)
+    root_limit = RootTravelLimit(model, roots, params.max_joint_speed_rad_s, params.max_root_accel_mps2 / fps**2)
     # The clip's own pelvis travel per frame (m, per axis): what the root may travel, plus the catch-up.
     pelvis_travel = np.abs(np.diff(targets[movers, :, 0], axis=1, prepend=targets[movers, :1, 0]))
     frozen = [d for p in range(persons) if not movable[p] for d in _person_dofs(scene, p)]
@@ -537,7 +606,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         for p in range(persons):
             clip_toes = targets[p, t, list(TOES)]
             # held over the floor where the solved toe is, at the clip's height
-            hold_at = np.array([[*configuration.data.xpos[scene.joint_body[p, toe]][:2], max(clip_toes[k, 2], 0.0)]
+            hold_at = np.array([[*configuration.data.xpos[scene.joint_body[p, toe]][:2], max(toe_height[p, t, k], 0.0)]
                                 for k, toe in enumerate(TOES)])
             in_contact = contact[p, t] & movable[p]
             for side, pin in enumerate(pinning.frame(p, in_contact, clip_toes, hold_at)):
@@ -554,6 +623,11 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         for k, task in enumerate(ankles):
             task.set_target(mink.SE3.from_rotation(mink.SO3(ankle_quat[t, k])))
         root_limit.begin_frame(configuration, pelvis_travel[:, t] + params.root_catch_up_mps / fps)
+        # A box that carries a root on may carry a body farther than the detection distance in
+        # one frame: the collision rows then look as far as it may go.
+        carried = min(root_limit.reach(), 0.5) if root_limit.strict else 0.0
+        for limit in limits[:-1]:  # the collision limits (the last is the feet's)
+            limit.collision_detection_distance = params.collision_detection_m + carried
         if t:  # the first frame starts where the clip has it
             feet.begin_frame(configuration)
         if frozen:  # the held person is where the clip has it, exactly
@@ -563,9 +637,15 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                     _copy_person_qpos(scene, p, target_q[t], q)
             configuration.update(q)
         for k in range(params.max_iterations_per_frame):
-            try:
-                velocity = qp.velocity(configuration, tasks, dt, params.damping, limits, root_limit)
-            except mink.NoSolutionFound:
+            velocity = None
+            while velocity is None:
+                try:
+                    velocity = qp.velocity(configuration, tasks, dt, params.damping, limits, root_limit)
+                except mink.NoSolutionFound:
+                    if not root_limit.strict:
+                        break
+                    root_limit.loosen()  # first let the roots stand still again
+            if velocity is None:
                 relaxed[t] = True
                 feet.relaxed = True
                 velocity = qp.velocity(configuration, tasks, dt, params.damping, [feet], root_limit)

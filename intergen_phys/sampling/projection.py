@@ -16,7 +16,11 @@ The *finish* (``--finish``): the last scheduled step ends with the rigid solve
 loop with one set of bone lengths per person; the earlier steps keep the strength alone (the
 kinematic strength grounds and unpins what the model predicts; the rigid solve keeps its bones).
 ``none`` leaves the finish out (the projection as it was before there was one); with
-``--strength rigid`` every step is the rigid solve already.
+``--strength rigid`` every step is the rigid solve already. The finish tracks the step's joints
+smoothed over time (``Projection.finish_smoothing_s``, default :data:`FINISH_SMOOTHING_S`;
+``RigidParams.smoothing_s``) and bounds how fast each root gains or loses speed
+(``finish_root_accel_mps2``, :data:`FINISH_ROOT_ACCEL_MPS2`; ``RigidParams.max_root_accel_mps2``):
+the network's prediction shakes and jumps from frame to frame where no body does.
 """
 
 from __future__ import annotations
@@ -33,6 +37,16 @@ DEFAULT_SCHEDULE = "end4"
 #: What the last scheduled step ends with: ``rigid`` (the rigid solve) or ``none``.
 FINISHES = ("rigid", "none")
 DEFAULT_FINISH = "rigid"
+#: The finish's temporal smoothing of what it tracks (s, a Gaussian's standard deviation): one
+#: frame at 30 fps. The demo model's predictions have a median joint acceleration per speed 2.6x
+#: the jitter flag's real-capture threshold and pelvis accelerations 3.4x the teleport flag's; one
+#: frame keeps a 2 Hz step's swing within 8 % and takes a frame-to-frame alternation below 1 %
+#: (measured on 32 last-step predictions: jitter flags 28 -> 8, teleport 28 -> 14; see the README).
+FINISH_SMOOTHING_S = 1.0 / 30.0
+#: The finish's bound on how fast a root gains or loses speed (m/s^2, per axis): the pelvis of real
+#: capture at 30 fps stays within about 3.5 g, and the flag's threshold is 49.6 m/s^2; smoothing
+#: alone left pelvis jumps in 14 of 32 predictions, 30 m/s^2 in 8, 20 m/s^2 in none.
+FINISH_ROOT_ACCEL_MPS2 = 20.0
 
 
 @dataclass(frozen=True)
@@ -44,10 +58,17 @@ class Projection:
     schedule: str = DEFAULT_SCHEDULE
     params: ProjectionParams = field(default_factory=ProjectionParams)
     finish: str = DEFAULT_FINISH
+    finish_smoothing_s: float = FINISH_SMOOTHING_S
+    finish_root_accel_mps2: float = FINISH_ROOT_ACCEL_MPS2
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
             raise ParameterError("finish", f"{self.finish!r}: use {' or '.join(FINISHES)}")
+        if not (np.isfinite(self.finish_smoothing_s) and self.finish_smoothing_s >= 0):
+            raise ParameterError("finish_smoothing_s", f"must be 0 or more seconds, got {self.finish_smoothing_s!r}")
+        if not self.finish_root_accel_mps2 > 0:  # inf: no bound
+            raise ParameterError("finish_root_accel_mps2", f"must be more than 0 m/s^2 (inf: no bound), "
+                                 f"got {self.finish_root_accel_mps2!r}")
 
     @property
     def finishes_rigid(self) -> bool:
@@ -56,8 +77,16 @@ class Projection:
 
     @property
     def finish_params(self) -> ProjectionParams:
-        """The finish's parameters: this projection's, at the rigid strength."""
-        return replace(self.params, strength="rigid")
+        """The finish's parameters: this projection's, at the rigid strength, tracking the step's
+        joints smoothed over ``finish_smoothing_s`` seconds, its roots' acceleration within
+        ``finish_root_accel_mps2``."""
+        return replace(self.params, strength="rigid", rigid=replace(
+            self.params.rigid, smoothing_s=self.finish_smoothing_s, max_root_accel_mps2=self.finish_root_accel_mps2))
+
+    @property
+    def finish_settings(self) -> dict[str, float]:
+        """What ``meta.projection`` records of the finish's own settings."""
+        return {"finish_smoothing_s": self.finish_smoothing_s, "finish_root_accel_mps2": self.finish_root_accel_mps2}
 
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""

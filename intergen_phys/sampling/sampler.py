@@ -313,6 +313,7 @@ class Sampler:
                 if hook is not None and hook.schedule:
                     meta["projection"] = {"schedule": projection.schedule, "strength": hook.params.strength,
                                           "finish": hook.finish,
+                                          **(projection.finish_settings if hook.finish == "rigid" else {}),
                                           "steps": hook.diagnostics.get(i, [])}
                 if not controls.empty:
                     meta["controls"] = plan.report(joints[i])
@@ -369,6 +370,7 @@ class Sampler:
         if projection is not None:
             meta["projection"] = {"schedule": projection.schedule, "strength": projection.params.strength,
                                   "finish": "+".join(sorted(set(finishes))) or "none",
+                                  **(projection.finish_settings if "rigid" in finishes else {}),
                                   "steps": diagnostics}
         if not controls.empty:
             meta["controls"] = WindowPlan(FloorFrame(), (), None, None, controls).report(joints)
