@@ -58,6 +58,7 @@ import mujoco
 import numpy as np
 from mink.limits.collision_avoidance_limit import compute_contact_normal_jacobian
 from mink.limits.limit import Constraint
+from scipy.ndimage import gaussian_filter1d
 
 from intergen_phys.motion.rotations import inverse_kinematics, kabsch, matrix_to_quaternion, minimal_rotation
 from intergen_phys.motion.skeleton import (
@@ -77,8 +78,8 @@ from intergen_phys.physics.retarget import joints_from_bodies, retarget
 from intergen_phys.physics.scene import ATTACHED_PARENTS, HAND_SEGMENTS, HELPER_CHILDREN, PREFIXES, Scene
 
 HEAD = 15
-LEAVES = (*TOES, HEAD, *WRISTS)
-FOREARM_JOINTS = (*ELBOWS, *WRISTS)  # joints without a child: their rotation is the retargeting's (identity)
+LEAVES = (*TOES, HEAD, *WRISTS)  # joints without a child: their rotation is the retargeting's (identity)
+FOREARM_JOINTS = (*ELBOWS, *WRISTS)
 #: dofs and qpos entries of MuJoCo's joint types (free, ball, slide, hinge)
 _DOF_WIDTH = {0: 6, 1: 3, 2: 1, 3: 1}
 _QPOS_WIDTH = {0: 7, 1: 4, 2: 1, 3: 1}
@@ -91,9 +92,10 @@ class RigidParams:
     iterations_per_frame: int = 2
     track_cost: float = 1.0
     # The forearms (elbows and wrists) carry the touches: the hand capsule extends the forearm
-    # beyond the wrist, so a touch is kept only where the elbow is kept too (the real handshake's
-    # contact frames moved by 9 % with the wrists alone at this cost); a pinned foot moves the
-    # body, not the hands.
+    # beyond the wrist, so a touch is kept only where the elbow is kept too (with the wrists
+    # alone at this cost the real handshake's contact frames moved by 9-36 % with the solver's
+    # settings, by 9 % at every setting with the elbows); a pinned foot moves the body, not the
+    # hands.
     forearm_cost: float = 10.0
     max_iterations_per_frame: int = 6
     foot_orientation_cost: float = 3.0
@@ -479,8 +481,6 @@ def smoothed(joints: np.ndarray, fps: float, sigma_s: float, movable: tuple[bool
     and everything when ``sigma_s`` is 0, as given."""
     if sigma_s <= 0 or joints.shape[1] < 2:
         return joints
-    from scipy.ndimage import gaussian_filter1d  # scipy.ndimage costs an import only where used
-
     out = np.array(joints, dtype=np.float64, copy=True)
     for p, free in enumerate(movable):
         if free:
