@@ -492,8 +492,11 @@ def test_default_projected_samples_keep_one_set_of_bone_lengths():
     from_features = finished.features[..., POS].reshape(2, 40, 22, 3).astype(np.float64)
     assert bone_lengths(from_features).std(axis=1).max() < 2e-5
     assert finished.meta["projection"]["finish"] == "rigid"
+    assert finished.meta["projection"]["finish_smoothing_s"] == pytest.approx(1 / 30)  # recorded, reproducible
+    assert finished.meta["projection"]["finish_root_accel_mps2"] == 20.0
     assert [s.get("finish", False) for s in finished.meta["projection"]["steps"]] == [False, False, True]
     unfinished = sampler.sample(prompt, frames=40, seed=7, steps=6, projection=Projection("end2", finish="none"))[0]
+    assert "finish_smoothing_s" not in unfinished.meta["projection"]
     assert bone_lengths(unfinished.joints.astype(np.float64)).std(axis=1).max() > 1e-3
 
 
