@@ -367,12 +367,13 @@ def test_the_project_command_projects_a_folder_in_worker_processes(tmp_path, cap
 
 def _capsule_ends(scene, qpos):
     """Both ends ``(T, ngeom, 2, 3)`` (m, Z-up) of every geom of ``scene`` at ``qpos`` (a sphere's
-    are its centre twice)."""
+    are its centre twice), by the audit's own :func:`geom_capsules`."""
+    from intergen_phys.physics.capsules import geom_capsules
     from intergen_phys.physics.scene import run_poses
 
     poses = run_poses(scene, qpos)
-    axis = poses.geom_xmat[..., :, 2] * scene.model.geom_size[None, :, 1:2]
-    return np.stack([poses.geom_xpos + axis, poses.geom_xpos - axis], axis=2)
+    start, end, _ = geom_capsules(scene.model, poses.geom_xpos, poses.geom_xmat, np.arange(scene.model.ngeom))
+    return np.stack([start, end], axis=2)
 
 
 @pytest.mark.parametrize("source", ["synthetic", "handshake"])

@@ -407,12 +407,10 @@ def _copy_person_qpos(scene: Scene, person: int, source: np.ndarray, into: np.nd
         into[start:start + width] = source[start:start + width]
 
 
-def _violated(limits: list, configuration: mink.Configuration) -> bool:
+def _violated(collisions: list[SeparatingCollisionLimit], configuration: mink.Configuration) -> bool:
     """Whether a collision pair is still closer than its minimum distance by more than 0.5 mm."""
     fromto = np.empty(6)
-    for limit in limits:
-        if not isinstance(limit, SeparatingCollisionLimit):
-            continue
+    for limit in collisions:
         for g1, g2 in (limit.geom_id_pairs[i] for i in limit._broadphase_survivors(configuration.data)):
             dist = mujoco.mj_geomDistance(limit.model, configuration.data, g1, g2, 0.0, fromto)
             if dist < limit.minimum_distance_from_collisions - 5e-4:
@@ -565,17 +563,17 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     tasks = [positions, posture, *ankles]
     leaves = [d for p in range(persons) for j in LEAVES for d in _joint_dofs(scene, f"{PREFIXES[p]}{JOINT_NAMES[j]}")]
 
-    limits: list = [SeparatingCollisionLimit(
+    collisions = [SeparatingCollisionLimit(
         model, [(_geom_names(scene, p, hands=True), ["floor"]) for p in range(persons)],
         minimum_distance_from_collisions=-params.floor_tolerance_m,
         collision_detection_distance=params.collision_detection_m)]
-    limits[0].push_speed_mps = params.push_speed_mps
     if persons == 2:
-        limits.append(SeparatingCollisionLimit(
+        collisions.append(SeparatingCollisionLimit(
             model, [(_geom_names(scene, 0, hands=False), _geom_names(scene, 1, hands=False))],
             minimum_distance_from_collisions=-params.penetration_tolerance_m,
             collision_detection_distance=params.collision_detection_m))
-        limits[-1].push_speed_mps = params.push_speed_mps
+    for limit in collisions:
+        limit.push_speed_mps = params.push_speed_mps
     balls = [d for j in range(model.njnt) if int(model.jnt_type[j]) == 1
              for d in _joint_dofs(scene, model.joint(j).name)]
     movers = [p for p in range(persons) if movable[p]]
@@ -590,7 +588,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     feet = FootSpeedLimit(model, [scene.joint_body[p, j] for p in limited for j in FOOT_JOINTS],
                           [foot_speed_cap_mps(speed_reference[p], fps, params) / fps  # m per frame
                            for p in limited for _ in FOOT_JOINTS])
-    limits.append(feet)
+    limits: list = [*collisions, feet]
     qp = BoxedQP(model.nv, sorted(set(frozen) | set(leaves) | set(attached)), balls, params.max_joint_speed_rad_s)
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
@@ -626,7 +624,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         # A box that carries a root on may carry a body farther than the detection distance in
         # one frame: the collision rows then look as far as it may go.
         carried = min(root_limit.reach(), 0.5) if root_limit.strict else 0.0
-        for limit in limits[:-1]:  # the collision limits (the last is the feet's)
+        for limit in collisions:
             limit.collision_detection_distance = params.collision_detection_m + carried
         if t:  # the first frame starts where the clip has it
             feet.begin_frame(configuration)
@@ -653,7 +651,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
             configuration.integrate_inplace(velocity, dt)
             # At least the planned iterations; more (up to the maximum) while a collision
             # constraint still moves the bodies (the linearised constraints converge in steps).
-            if (k + 1 >= params.iterations_per_frame and not _violated(limits, configuration)
+            if (k + 1 >= params.iterations_per_frame and not _violated(collisions, configuration)
                     and not feet.exceeded(configuration)):
                 break
         out_q[t] = configuration.q
