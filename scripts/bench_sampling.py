@@ -9,12 +9,23 @@ Weights are random (speed does not depend on them); the text embedding is a fixe
 vector (text encoding is a one-off ~10 ms per prompt and is excluded).
 
     python scripts/bench_sampling.py [--frames 210] [--steps 50] [--presets tiny small paper] [--no-profile]
+                                     [--paths native avx2]
+
+``--paths native avx2`` measures both kinds of user CPU in one run on an AVX-512 machine: the rows
+of ``avx2`` come from this script run again with the AVX2 kernels forced
+(``ATEN_CPU_CAPABILITY=avx2``, ``ONEDNN_MAX_CPU_ISA=AVX2``, ``MKL_ENABLE_INSTRUCTIONS=AVX2``: oneDNN
+then has no native bf16 either) and the CPU flags that ``--fast``'s choice reads emulated as an
+AVX2 CPU's (``INTERGEN_PHYS_CPU_FLAGS``, the AVX-512 and AMX flags left out).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -73,34 +84,58 @@ def profile_step(name: str, frames: int, steps: int = 10) -> None:
         print(f"  {group:40s} {ms:7.2f} ms  {ms / whole:6.1%}")
 
 
+def avx2_environment() -> dict[str, str]:
+    """The environment of this script's ``avx2`` rows: AVX2 kernels forced, an AVX2 CPU's flags."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from kernel_paths import AVX2
+
+    flags = sorted(f for f in cpu_flags() if not f.startswith(("avx512", "amx")))
+    return {**os.environ, **AVX2, "INTERGEN_PHYS_CPU_FLAGS": " ".join(flags)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=210)
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--presets", nargs="+", default=["tiny", "small", "paper"])
     parser.add_argument("--no-profile", action="store_true", help="skip the per-step profile")
+    parser.add_argument("--paths", nargs="+", choices=["native", "avx2"], default=["native"],
+                        help="kernel paths to measure: this CPU's own, and AVX2 forced (on an AVX-512 CPU)")
+    parser.add_argument("--rows-only", action="store_true", help=argparse.SUPPRESS)  # the avx2 run's rows
     args = parser.parse_args()
-    print(f"{args.steps}-step guided DDIM (CFG batch of 2, both persons batched), {args.frames} frames, "
-          f"{torch.get_num_threads()} threads")
-    print(f"--fast tries here: {', '.join(candidates(cpu_flags()))} (one timed network call each, keeps the "
-          "fastest: the precision the --fast column runs in)")
-    print(f"{'preset':8s} {'params':>12s} {'fp32 s':>8s} {'bf16 s':>8s} {'int8 s':>8s} {'fp32 ms/step':>13s} "
-          f"{'bf16 / fp32':>12s} {'int8 / fp32':>12s} {'--fast s':>9s} {'--fast / fp32':>14s}")
-    for name in args.presets:
-        seconds = {}
-        for precision in ("fp32", "bf16", "int8"):
-            seconds[precision], params = bench(name, precision, args.frames, args.steps)
-        fp32 = seconds["fp32"]
-        torch.manual_seed(0)
-        model = InterDenoiser(preset(name)).eval()
-        inputs = (torch.zeros(2, min(args.frames, 120), 2 * model.config.input_dim), torch.zeros(2, dtype=torch.long),
-                  torch.zeros(2, model.config.text_dim))
-        kept = fastest(model, candidates(cpu_flags()), inputs)[0]
-        fast, _ = bench(name, kept, args.frames, FAST_STEPS, solver="dpm++2m")
-        print(f"{name:8s} {params:12,d} {fp32:8.2f} {seconds['bf16']:8.2f} {seconds['int8']:8.2f} "
-              f"{fp32 / args.steps * 1000:13.1f} {fp32 / seconds['bf16']:11.2f}x {fp32 / seconds['int8']:11.2f}x "
-              f"{fast:9.2f} {fp32 / fast:9.2f}x {kept} + dpm++2m {FAST_STEPS} (speed-ups)")
-    if not args.no_profile:
+    if not args.rows_only:
+        print(f"{args.steps}-step guided DDIM (CFG batch of 2, both persons batched), {args.frames} frames, "
+              f"{torch.get_num_threads()} threads")
+        print(f"{'path':7s} {'preset':8s} {'params':>12s} {'fp32 s':>8s} {'bf16 s':>8s} {'int8 s':>8s} "
+              f"{'fp32 ms/step':>13s} {'bf16 / fp32':>12s} {'int8 / fp32':>12s} {'--fast s':>9s} "
+              f"{'--fast / fp32':>14s}")
+    for path in args.paths:
+        if path == "avx2":
+            if "avx512f" not in cpu_flags() and not args.rows_only:
+                print("avx2    (this CPU has no AVX-512: its native rows are the AVX2 ones)")
+                continue
+            command = [sys.executable, __file__, "--rows-only", "--no-profile", "--frames", str(args.frames),
+                       "--steps", str(args.steps), "--paths", "native", "--presets", *args.presets]
+            subprocess.run(command, env=avx2_environment(), check=True)
+            continue
+        label = torch.backends.cpu.get_cpu_capability().lower()  # the ATen kernels that run
+        for name in args.presets:
+            seconds = {}
+            for precision in ("fp32", "bf16", "int8"):
+                seconds[precision], params = bench(name, precision, args.frames, args.steps)
+            fp32 = seconds["fp32"]
+            torch.manual_seed(0)
+            model = InterDenoiser(preset(name)).eval()
+            inputs = (torch.zeros(2, min(args.frames, 120), 2 * model.config.input_dim),
+                      torch.zeros(2, dtype=torch.long), torch.zeros(2, model.config.text_dim))
+            tried = candidates(cpu_flags())
+            kept = fastest(model, tried, inputs)[0]
+            fast, _ = bench(name, kept, args.frames, FAST_STEPS, solver="dpm++2m")
+            print(f"{label:7s} {name:8s} {params:12,d} {fp32:8.2f} {seconds['bf16']:8.2f} {seconds['int8']:8.2f} "
+                  f"{fp32 / args.steps * 1000:13.1f} {fp32 / seconds['bf16']:11.2f}x {fp32 / seconds['int8']:11.2f}x "
+                  f"{fast:9.2f} {fp32 / fast:9.2f}x {kept} (of {'/'.join(tried)}) + dpm++2m {FAST_STEPS}",
+                  flush=True)
+    if not args.no_profile and not args.rows_only:
         profile_step("small" if "small" in args.presets else args.presets[0], args.frames)
 
 

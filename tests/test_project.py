@@ -370,9 +370,12 @@ def test_projected_sampling_changes_what_it_targets_and_the_next_step_uses_it(mo
     assert after["phys_err_mm"] < before["phys_err_mm"]
     projected_steps = {k: x0 for k, x0 in hooked if k in (0, 1)}
     assert set(projected_steps) == {0, 1}
-    for k, x0 in seen:
-        if k in projected_steps:
-            assert torch.equal(x0, projected_steps[k])  # the update used the projected x0
+    # From the first projected step, each step updates the unprojected chain (for the finish's
+    # foot bound) and then the projected one, which used the projected x0.
+    assert [k for k, _ in seen] == [5, 4, 3, 2, 1, 1, 0, 0]
+    updates = dict(seen)  # the last update of each step: the projected chain's
+    for k, x0 in projected_steps.items():
+        assert torch.equal(updates[k], x0)
 
 
 def test_the_hook_projects_with_the_models_toe_labels_and_keeps_held_persons(monkeypatch):
@@ -433,6 +436,8 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     result, with the same contacts and held persons and the step's input as its feet's speed
     reference; earlier steps, ``finish="none"`` and a rigid
     strength run the step's strength alone."""
+    import torch
+
     import intergen_phys.sampling.physics_hook as hook_module
     import intergen_phys.sampling.projection as projection_module
     from intergen_phys.motion.normalizer import Normalizer
@@ -459,15 +464,44 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
 
     out, diagnostics = run(Projection("end2"), k=0)
     # rigid on the step's result, its feet bounded by the step's input (the network's prediction)
+    # where the loop ran no unprojected chain
     assert calls == [("kinematic", 0.0, (True, False)), ("rigid", 1.0, (True, False), 0.0)]
     np.testing.assert_array_equal(out, joints + 2.0)
     assert [d.get("finish", False) for d in diagnostics] == [False, True]
+    assert diagnostics[1]["foot_speed_reference"] == "prediction"
     # the finish alone tracks the step's joints smoothed over time (one frame at 30 fps)
     assert smoothing == [0.0, projection_module.FINISH_SMOOTHING_S] and smoothing[1] == pytest.approx(1 / 30)
+    # with the unprojected chain's x0 handed over at the finish's step, the finish is bounded by it
+    hook = hook_module.ProjectionHook(identity, Projection("end2"), steps=10, held=(1,))
+    assert hook.unprojected_from == 1  # the chain forks at the first projected step
+    walking = np.zeros((1, 4, 2, 262), dtype=np.float32)
+    walking[0, :, :, 0:66:3] = np.arange(4)[:, None, None] * 0.05  # every joint 5 cm a frame along x: 1.5 m/s
+    x0 = torch.from_numpy(walking.reshape(1, 4, 524))
+    hook.take_unprojected(x0, k=1)
+    assert hook._unprojected is None  # kept at the finish's step only
+    hook.take_unprojected(x0, k=0)
+    calls.clear()
+    hook.change(0, features, joints, k=0, t=0)
+    unprojected = hook.joints_of(walking[0].transpose(1, 0, 2))
+    assert calls[1][3] == unprojected[0, 0, 0, 0]
+    assert fastest_foot_mps(unprojected[:1], 30.0) == pytest.approx(1.5, rel=1e-4)
+    finish = hook.diagnostics[0][-1]
+    assert finish["foot_speed_reference"] == "unprojected"
+    assert finish["foot_speed_bound_mps"][0] == pytest.approx(fastest_foot_mps(unprojected[:1], 30.0), rel=1e-4)
+    assert finish["foot_speed_bound_mps"][1] is None  # the held person is not moved
+    for no_finish in (Projection("end2", finish="none"), Projection("end2", ProjectionParams(strength="rigid"))):
+        assert hook_module.ProjectionHook(identity, no_finish, steps=10).unprojected_from is None
     run(Projection("end2", finish_smoothing_s=0.0), k=0)
     assert smoothing == [0.0, 0.0]
     with pytest.raises(ParameterError, match="finish_smoothing_s must be 0 or more seconds"):
         Projection("end2", finish_smoothing_s=-0.1)
+    # the finish damps its solve more than a capture's projection does (closer tracking of captures)
+    assert Projection().finish_params.rigid.damping == projection_module.FINISH_DAMPING == 0.3
+    assert ProjectionParams().rigid.damping == 0.1
+    assert Projection("end2", finish_damping=0.2).finish_params.rigid.damping == 0.2
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ParameterError, match="finish_damping must be a finite number above 0"):
+            Projection("end2", finish_damping=bad)
     assert run(Projection("end2"), k=1)[0][0, 0, 0, 0] == 1.0 and calls == [("kinematic", 0.0, (True, False))]
     run(Projection("end2", finish="none"), k=0)
     assert [c[0] for c in calls] == ["kinematic"]
@@ -494,10 +528,30 @@ def test_default_projected_samples_keep_one_set_of_bone_lengths():
     assert finished.meta["projection"]["finish"] == "rigid"
     assert finished.meta["projection"]["finish_smoothing_s"] == pytest.approx(1 / 30)  # recorded, reproducible
     assert finished.meta["projection"]["finish_root_accel_mps2"] == 20.0
+    assert finished.meta["projection"]["finish_damping"] == 0.3
     assert [s.get("finish", False) for s in finished.meta["projection"]["steps"]] == [False, False, True]
     unfinished = sampler.sample(prompt, frames=40, seed=7, steps=6, projection=Projection("end2", finish="none"))[0]
     assert "finish_smoothing_s" not in unfinished.meta["projection"]
     assert bone_lengths(unfinished.joints.astype(np.float64)).std(axis=1).max() > 1e-3
+
+
+@pytest.mark.parametrize("prompt,seed", [("two people walk toward each other and shake hands", 0),
+                                         ("the first person: jump; the second person: walk", 5)])
+def test_default_projected_feet_are_no_faster_than_the_sample_without_projection(prompt, seed):
+    """The shipped model, the default projection: no foot joint moves faster from one frame to the
+    next than the fastest of the same seed's sample without projection (before the finish was
+    bounded by that sample, these two had 1.85 against 1.59 m/s and 2.50 against 1.53 m/s)."""
+    from intergen_phys.sampling.projection import Projection
+    from intergen_phys.sampling.sampler import Sampler
+
+    sampler = Sampler.from_checkpoint()
+    plain = sampler.sample([prompt], frames=120, seed=seed)[0]
+    projected = sampler.sample([prompt], frames=120, seed=seed, projection=Projection())[0]
+    fastest = fastest_foot_mps(plain.joints, plain.fps)
+    assert fastest_foot_mps(projected.joints, projected.fps) <= fastest * (1 + 1e-4)
+    finish = projected.meta["projection"]["steps"][-1]
+    assert finish["foot_speed_reference"] == "unprojected"
+    assert max(finish["foot_speed_bound_mps"]) == pytest.approx(fastest, rel=1e-3)
 
 
 def test_a_batch_projected_in_worker_processes_is_the_batch_projected_here(tiny_checkpoint):

@@ -191,40 +191,59 @@ def _popping_foot(frames=40, at=20, hold=10, jump=0.3):
 
 
 def test_feet_move_no_faster_than_the_clip_they_began_from():
-    """The solve's feet stay within the reference clip's fastest foot (at least the 2 m/s floor a
-    step needs) and within real capture's 12 m/s; without the limit it follows a 9 m/s pop."""
+    """The solve's feet stay within the reference clip's fastest foot (exactly: no floor) and, by
+    default (the clip its own reference), within the 2 m/s floor a step needs and real capture's
+    12 m/s; without the limit it follows a 9 m/s pop."""
     clean, popped = _popping_foot()
-    floor = RIGID.rigid.min_foot_speed_mps
-    bounded = project(popped, FPS, RIGID, speed_reference=clean).joints
-    assert fastest_foot_mps(bounded, FPS) <= 1.03 * floor  # measured at the floor itself
+    # the reference moves the same foot the same way, at 1.5 m/s (0.3 m over 6 frames)
+    reference = clean.copy()
+    ramp = np.clip((np.arange(len(clean[0])) - 19) / 6, 0, 1) - np.clip((np.arange(len(clean[0])) - 29) / 6, 0, 1)
+    reference[0, :, 7:11:3] += (0.3 / np.sqrt(3)) * ramp[:, None, None]
+    allowed = fastest_foot_mps(reference, FPS)
+    assert 1.4 < allowed < 1.6
+    bounded = project(popped, FPS, RIGID, speed_reference=reference).joints
+    assert fastest_foot_mps(bounded, FPS) <= allowed * (1 + 1e-6)
     unlimited = replace(RIGID, rigid=replace(RIGID.rigid, limit_foot_speed=False))
-    followed = project(popped, FPS, unlimited, speed_reference=clean).joints
+    followed = project(popped, FPS, unlimited, speed_reference=reference).joints
     assert fastest_foot_mps(followed, FPS) > 5.0  # measured 8.5 m/s
     # the bounded foot still gets there, in the frames that speed allows (the toe 15 cm forward)
     reached = lambda j: np.linalg.norm(j[0, 29, 10] - clean[0, 29, 10])  # noqa: E731
     assert reached(bounded) > 0.95 * reached(followed) > 0.1
+    # a reference that stands still holds the foot (no floor under a given reference)
+    held = project(popped, FPS, RIGID, speed_reference=clean).joints
+    assert fastest_foot_mps(held, FPS) < 0.2
     # the reference is the popping clip itself: its 9 m/s is allowed
     assert fastest_foot_mps(project(popped, FPS, RIGID).joints, FPS) > 5.0
     # a 1 m jump in a frame (30 m/s) is faster than any real foot: held to 12 m/s
     _, leaping = _popping_foot(jump=1.0)
     fastest = fastest_foot_mps(project(leaping, FPS, RIGID).joints, FPS)
-    assert 0.8 * RIGID.rigid.max_foot_speed_mps < fastest <= 1.03 * RIGID.rigid.max_foot_speed_mps
+    assert 0.8 * RIGID.rigid.max_foot_speed_mps < fastest <= RIGID.rigid.max_foot_speed_mps * (1 + 1e-6)
     with pytest.raises(IntergenPhysError, match="speed_reference"):
         project(popped, FPS, RIGID, speed_reference=clean[:, :10])
     with pytest.raises(IntergenPhysError, match="speed_reference: only the rigid"):
         project(popped, FPS, ProjectionParams(), speed_reference=clean)
 
 
-def test_real_contact_is_kept_on_the_real_handshake():
+@pytest.mark.parametrize("files", [("pairs", "18_01", "19_01"), ("pairs30", "22_07", "23_07"),
+                                   ("pairs30", "20_12", "21_12")], ids=["handshake", "hand_on_shoulder", "low_five"])
+def test_real_contact_is_kept_on_the_real_touching_pairs(files):
+    """The real touching pairs move at most 1 cm on average (measured 0.68, 0.53, 0.86 cm; 0.91,
+    0.62, 1.18 at the damping of 0.3 the solve had before) and keep their contact frames within
+    10 % (the handshake 0.149 -> 0.135, the hand on the shoulder 1 -> 1), the low-five's single
+    contact frame within one: the frame before the slap, hands 2.2 cm apart, reads 1.96 cm after
+    (the capture's own bones differ from its median ones, so its geometry lies 5 mm off its joints
+    there, the projected clip's on them), under the 2 cm at which hands touch."""
     from intergen_phys.formats.convert import bvh_to_clip
 
-    clip = bvh_to_clip([need(CMU / "pairs" / "18_01.bvh"), need(CMU / "pairs" / "19_01.bvh")])
+    folder, first, second = files
+    clip = bvh_to_clip([need(CMU / folder / f"{first}.bvh"), need(CMU / folder / f"{second}.bvh")])
     joints = clip.joints.astype(np.float64)
     before = measure(joints, clip.fps).metrics
     result = project(joints, clip.fps, RIGID)
     after = measure(result.joints, clip.fps).metrics
-    assert abs(after["contact_frame_ratio"] - before["contact_frame_ratio"]) <= 0.1 * max(
-        before["contact_frame_ratio"], 0.1)
+    allowed = 1.0 / len(joints[0]) if first == "20_12" else 0.1 * max(before["contact_frame_ratio"], 0.1)
+    assert before["contact_frame_ratio"] > 0
+    assert abs(after["contact_frame_ratio"] - before["contact_frame_ratio"]) <= allowed + 1e-9
     assert np.linalg.norm(result.joints - joints, axis=-1).mean() <= 0.01
     assert after["penetration_max_m"] == 0
 

@@ -211,11 +211,13 @@ def test_fast_means_dpm_solver_in_fewer_steps_and_each_flag_wins(tiny_checkpoint
         return real_loop(*args, **kwargs)
 
     monkeypatch.setattr("intergen_phys.sampling.sampler.ddim_loop", spy_loop)
+    # an AVX2 CPU without native bf16, whatever this machine has (auto then takes fp32 untimed)
+    monkeypatch.setattr("intergen_phys.sampling.precision.cpu_flags", lambda: frozenset({"avx2", "fma"}))
     base = ["sample", "a", "--checkpoint", str(tiny_checkpoint), "--frames", "12", "--project", "none"]
     assert main(base + ["--fast", "--out", str(tmp_path / "f.npz")]) == EXIT_OK
     meta = load_clip(tmp_path / "f.npz").meta
     assert seen[-1] == ("dpm++2m", FAST_STEPS) and meta["solver"] == "dpm++2m" and meta["steps"] == FAST_STEPS
-    assert meta["precision"]["reason"].startswith("auto")  # no native bf16 here: fp32 without timing
+    assert meta["precision"]["reason"].startswith("auto")  # no native bf16 (flags below): fp32 without timing
     assert main(base + ["--fast", "--steps", "6", "--precision", "fp32", "--out", str(tmp_path / "g.npz")]) == 0
     assert seen[-1] == ("dpm++2m", 6) and load_clip(tmp_path / "g.npz").meta["precision"]["reason"] == "asked for"
     assert main(base + ["--fast", "--solver", "ddim", "--out", str(tmp_path / "h.npz")]) == EXIT_OK
@@ -270,3 +272,11 @@ def test_the_time_estimate_counts_the_projection(tiny_checkpoint, monkeypatch):
     sampler.projection_workers = 2  # a long clip: one sample per batch, 3 windows of 120 frames (30 overlap)
     assert abs(sampler.estimate_seconds(2, 300, steps=10, window=120, overlap=30,
                                         projection=Projection("end4")) - 3.0 * 2 * 3) < 0.1
+    # The finish's unprojected chain: the network calls of the steps it runs beside the projected one
+    monkeypatch.setattr(Sampler, "projection_seconds", staticmethod(lambda projection, frames, steps=50: 0.0))
+    clock = iter(np.arange(0.0, 1000.0, 1.0))  # each network call timed: 1 s
+    monkeypatch.setattr(sampler_module.time, "perf_counter", lambda: float(next(clock)))
+    assert sampler.estimate_seconds(16, 20, steps=10, batch_size=8) == 2 * 10  # two batches of 10 calls
+    assert sampler.estimate_seconds(16, 20, steps=10, batch_size=8, projection=Projection("end4")) == 2 * (10 + 4)
+    assert sampler.estimate_seconds(16, 20, steps=10, batch_size=8,
+                                    projection=Projection("end4", finish="none")) == 2 * 10

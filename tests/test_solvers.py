@@ -89,3 +89,42 @@ def test_solver_arguments_are_checked():
         ddim_loop(_gaussian_model(0, 1), torch.zeros(1, 1), torch.zeros(1, 3), steps=2, solver="euler")
     with pytest.raises(ParameterError, match="eta"):
         ddim_loop(_gaussian_model(0, 1), torch.zeros(1, 1), torch.zeros(1, 3), steps=2, solver="dpm++2m", eta=0.5)
+
+
+@pytest.mark.parametrize("solver,eta", [("ddim", 0.0), ("ddim", 0.5), ("dpm++2m", 0.0)])
+def test_the_unprojected_chain_is_the_sample_without_projection(solver, eta):
+    """From the first projected step on, the loop carries on the chain without projection beside
+    the projected one: what it hands over at each step is, bit for bit, that step's x0 of a run
+    without projection (the same fresh noise where eta > 0), and the projected run is unchanged by
+    it."""
+    model = _gaussian_model(0.3, 0.8)
+    x_top = torch.randn(2, 6, generator=torch.Generator().manual_seed(1))
+
+    def projection(x0, k, t):  # a projection that moves x0 at its steps (k <= 2)
+        return x0 + 0.25 if k <= 2 else x0
+
+    def run(projected, handed=None):
+        generator = torch.Generator().manual_seed(5)
+        seen = []
+
+        def spy(x0, k, t):  # what the loop's own x0 is at each step, before any projection
+            seen.append((k, x0.clone()))
+            return projection(x0, k, t) if projected else x0
+        out = ddim_loop(model, torch.zeros(2, 1), x_top, steps=6, guidance=1.0, eta=eta, solver=solver,
+                        generator=generator, projection=spy,
+                        unprojected_from=None if handed is None else 2,
+                        unprojected=None if handed is None else lambda x0, k: handed.append((k, x0.clone())))
+        return out, dict(seen)
+
+    plain, plain_steps = run(projected=False)
+    alone, _ = run(projected=True)
+    handed = []
+    both, projected_steps = run(projected=True, handed=handed)
+    assert [k for k, _ in handed] == [2, 1, 0]
+    for k, x0 in handed:
+        assert torch.equal(x0, plain_steps[k])
+    assert torch.equal(handed[-1][1], plain)  # the last one is the sample without projection
+    assert torch.equal(both, alone)  # the projected chain does not see the other one
+    assert not torch.equal(projected_steps[0], plain_steps[0])
+    with pytest.raises(ParameterError, match="unprojected"):
+        ddim_loop(model, torch.zeros(2, 1), x_top, steps=2, guidance=1.0, unprojected_from=1)

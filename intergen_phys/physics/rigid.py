@@ -101,7 +101,11 @@ class RigidParams:
     foot_orientation_cost: float = 3.0
     planted_cost: float = 30.0
     posture_cost: float = 1e-2
-    damping: float = 0.3
+    # The QP's damping of every step (mink's Levenberg-Marquardt term): less tracks closer. On the
+    # 56 CMU clips (the four real pairs included) 0.3 moved them 1.28 cm on average (45 over 1 cm)
+    # and 0.1 0.81 cm (4 over 1 cm), with fewer flags than the clips have themselves (1 against 3).
+    # The sampling finish keeps 0.3 (``sampling.projection.FINISH_DAMPING``).
+    damping: float = 0.1
     penetration_tolerance_m: float = 0.005
     floor_tolerance_m: float = 0.002
     collision_detection_m: float = 0.03
@@ -119,7 +123,8 @@ class RigidParams:
     contact_gap_frames: int = 2
     stepping: Stepping = Stepping()  # a planted foot the clip's toe outruns steps (:class:`.pins.Stepping`)
     # A foot joint (ankle, toe) moves no faster than the clip moves its person's fastest foot
-    # joint, at least ``min_foot_speed_mps`` (a step needs that) and at most ``max_foot_speed_mps``
+    # joint (or a reference clip does: ``solve``'s ``speed_reference``), at least
+    # ``min_foot_speed_mps`` (a step needs that; not with a reference) and at most ``max_foot_speed_mps``
     # (the feet of 186 real clips, CMU and Bandai, runs, dashes and kicks included, peak at
     # 10.3 m/s at 30 fps, but for one CMU run's 18.9 m/s glitch): the solve may hold, step and
     # release feet, but not make one pop (:class:`FootSpeedLimit`).
@@ -212,15 +217,23 @@ class FootSpeedLimit(mink.Limit):
     faces set inside the ball instead (at 1 / 1.24 of the radius) slowed a walk's own swings by a
     fifth. The pull-back is at most one radius; in a relaxed solve (one that must succeed) a bound
     already used up only stops the body (never below 0): not moving always satisfies it, so the
-    limit never makes a solve infeasible."""
+    limit never makes a solve infeasible.
+
+    ``bound_m`` is what a body must not exceed: the polytope's radius is that bound less the
+    ``SLACK`` at which the iteration stops bringing bodies back, so a solve that converges keeps
+    every body within its bound (with the radius at the bound, 7 of 64 finished samples had a
+    foot 1-1.5 % faster than their reference)."""
+
+    SLACK = 0.02  # how far (a fraction of the radius) a body may end outside: see :meth:`exceeded`
 
     _DIRECTIONS = np.array([v for v in np.ndindex(3, 3, 3) if sum(abs(np.array(v) - 1)) in (1, 3)], dtype=float) - 1
     _DIRECTIONS /= np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)
 
-    def __init__(self, model: mujoco.MjModel, bodies: list[int], radius_m: list[float]):
+    def __init__(self, model: mujoco.MjModel, bodies: list[int], bound_m: list[float]):
         self.model = model
         self.bodies = np.asarray(bodies, dtype=int)
-        self.radius = np.asarray(radius_m, dtype=float).reshape(len(self.bodies))  # (B,) m per frame
+        # (B,) m per frame
+        self.radius = np.asarray(bound_m, dtype=float).reshape(len(self.bodies)) / (1.0 + self.SLACK)
         self.start: np.ndarray | None = None
         self.cuts: list[list[np.ndarray]] = []  # per body, the directions travelled this frame
         self.relaxed = False
@@ -247,12 +260,12 @@ class FootSpeedLimit(mink.Limit):
             bounds.append(np.maximum(self.radius[k] - faces @ travelled, 0.0 if self.relaxed else -self.radius[k]))
         return Constraint(G=np.concatenate(rows), h=np.concatenate(bounds))
 
-    def exceeded(self, configuration: mink.Configuration, slack: float = 0.02) -> bool:
-        """Whether a body has travelled more than its radius (and ``slack`` of it) this frame."""
+    def exceeded(self, configuration: mink.Configuration) -> bool:
+        """Whether a body has travelled more than its radius (and ``SLACK`` of it: its bound) this frame."""
         if self.start is None or not len(self.bodies):
             return False
         travelled = np.linalg.norm(configuration.data.xpos[self.bodies] - self.start, axis=1)
-        return bool((travelled > self.radius * (1.0 + slack)).any())
+        return bool((travelled > self.radius * (1.0 + self.SLACK)).any())
 
 
 class RootTravelLimit:
@@ -372,13 +385,13 @@ class RigidResult:
     relaxed: np.ndarray  # (T,) frames solved without the collision limits (theirs had no solution)
 
 
-def foot_speed_cap_mps(person_joints: np.ndarray, fps: float, params: RigidParams) -> float:
+def foot_speed_cap_mps(person_joints: np.ndarray, fps: float, params: RigidParams, floor: bool = True) -> float:
     """The fastest (m/s) the rigid solve lets a foot joint of a person with joints
     ``person_joints`` ``(T, 22, 3)`` (m) at ``fps`` move from frame to frame: the person's own
-    fastest foot in the clip, within ``[min_foot_speed_mps, max_foot_speed_mps]`` (see
-    :class:`RigidParams`)."""
+    fastest foot in the clip, at most ``max_foot_speed_mps`` and, with ``floor``, at least
+    ``min_foot_speed_mps`` (see :class:`RigidParams`)."""
     fastest = fastest_foot_mps(person_joints[None], fps) if len(person_joints) > 1 else 0.0
-    return float(np.clip(fastest, params.min_foot_speed_mps, params.max_foot_speed_mps))
+    return float(np.clip(fastest, params.min_foot_speed_mps if floor else 0.0, params.max_foot_speed_mps))
 
 
 def _geom_names(scene: Scene, person: int, hands: bool) -> list[str]:
@@ -520,9 +533,11 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     allow, against a held person or the floor) is solved without the collision limits; such frames
     are ``relaxed`` (the others always have one: standing still meets every remaining limit).
     ``speed_reference`` ``(P, T, 22, 3)``: the clip whose fastest feet bound the solved feet'
-    speed (:func:`foot_speed_cap_mps`; default ``joints``): a solve that finishes another
-    projection is bounded by the clip that projection began from."""
+    speed (:func:`foot_speed_cap_mps`), each person's exactly (the sampling finish passes the
+    sample as it would have been without projection: its feet must not pop beyond it); by
+    default ``joints`` themselves, with ``min_foot_speed_mps`` as the least bound (a step needs it)."""
     persons, frames = joints.shape[:2]
+    floor = speed_reference is None
     speed_reference = joints if speed_reference is None else speed_reference
     # A held toe stays at the clip's own toe height: smoothing lifts a planted toe toward its
     # swings (on 32 sampled predictions, float flags 0 -> 4 of 32 where the smoothed height was held).
@@ -586,7 +601,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                 for d in _joint_dofs(scene, f"{PREFIXES[p]}{JOINT_NAMES[c]}_attach")]
     limited = movers if params.limit_foot_speed else []
     feet = FootSpeedLimit(model, [scene.joint_body[p, j] for p in limited for j in FOOT_JOINTS],
-                          [foot_speed_cap_mps(speed_reference[p], fps, params) / fps  # m per frame
+                          [foot_speed_cap_mps(speed_reference[p], fps, params, floor) / fps  # m per frame
                            for p in limited for _ in FOOT_JOINTS])
     limits: list = [*collisions, feet]
     qp = BoxedQP(model.nv, sorted(set(frozen) | set(leaves) | set(attached)), balls, params.max_joint_speed_rad_s)

@@ -15,6 +15,14 @@ long sequence's window takes over from the previous one) are held again after it
 projection itself leaves those frames and the keyframes where they are
 (:class:`~intergen_phys.sampling.physics_hook.ProjectionHook`, ``fixed``).
 
+**The unprojected chain**: where the projection asks for it (``unprojected_from``), the loop
+also carries on, from that step, the chain without the projection (the same noise and edits, its
+own network calls of the same batch size, so that it is the sample the same seed gives without
+projection, bit for bit) and hands its x0 to ``unprojected(x0, k)`` before each projection from
+then on: the sampling finish bounds its feet by that sample's (a foot must not pop beyond what the
+sample without projection does). It costs the network calls of the steps it runs
+(``unprojected_from + 1`` of ``steps``: 4 of 50 for the default ``end4``).
+
 Steps are counted ``k = steps-1`` (first, most noise) down to 0 (last); ``t`` is the model
 timestep of step ``k``. The loop returns the last step's x0, which equals the final sample
 for the last step, as in the official loop.
@@ -29,6 +37,7 @@ fewer steps (README "Fewer steps").
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import contextmanager
 
 import torch
 from tqdm import tqdm
@@ -74,6 +83,8 @@ def ddim_loop(
     generator: torch.Generator | None = None,
     progress: bool = False,
     solver: str = "ddim",
+    unprojected_from: int | None = None,
+    unprojected: Callable[[torch.Tensor, int], None] | None = None,
 ) -> torch.Tensor:
     """Respaced DDIM (or ``solver="dpm++2m"``) from ``noise`` (B, T, D) to the clean sample (B, T, D).
 
@@ -81,31 +92,73 @@ def ddim_loop(
     ``inpaint = (known, where)`` (both (B, T, D), ``where`` 1 to hold); ``edit`` and
     ``projection`` are called as ``f(x0, k, t)`` (see the module docstring); ``eta > 0``
     draws fresh noise from ``generator`` (DDIM only: DPM-Solver++ solves the deterministic ODE).
+    ``unprojected_from`` (a step ``k``) and ``unprojected(x0, k)``: the unprojected chain from
+    that step on, its x0 handed over before each projection (see the module docstring).
     """
     check_solver(solver, eta)
+    if (unprojected_from is None) != (unprojected is None):
+        raise ParameterError("unprojected", "unprojected_from and unprojected are given together or not at all")
     # DDIM steps over the official even respacing; DPM-Solver++ over timesteps even in log-SNR.
     schedule = Schedule.build(steps) if solver == "ddim" else Schedule.log_snr_uniform(steps)
     x = x0 = noise
     history = None
+    plain: list | None = None  # the unprojected chain's [x_t, history], once it has forked
     loop = range(steps - 1, -1, -1)
     for k in tqdm(loop, desc="DDIM" if solver == "ddim" else "DPM-Solver++", leave=False) if progress else loop:
         t_model = int(schedule.timesteps[k])
         t = torch.full((x.shape[0],), t_model, dtype=torch.long, device=x.device)
-        x0 = guided_x0(model, x, t, cond, guidance, mask)
-        if inpaint is not None:
-            x0 = hold(x0, *inpaint)
-        if edit is not None:
-            x0 = edit(x0, k, t_model)
+        if projection is not None and unprojected is not None and k <= unprojected_from and plain is None:
+            plain = [x, history]  # the two chains are one until the first projection
+        if plain is not None:
+            # A call of its own, as the sample without projection makes it (the same batch size).
+            plain_x0 = _clean_x0(model, plain[0], t, cond, guidance, mask, inpaint, edit, k, t_model)
+            unprojected(plain_x0, k)
+        x0 = _clean_x0(model, x, t, cond, guidance, mask, inpaint, edit, k, t_model)
         if projection is not None:
             projected = projection(x0, k, t_model)
             if projected is not x0 and inpaint is not None:  # the projection moved x0: held values back
                 projected = hold(projected, *inpaint)
             x0 = projected
-        if solver == "ddim":
-            x = ddim_step(schedule, k, x, x0, eta, generator)
-        else:
-            x, history = dpmpp_2m_step(schedule, k, x, x0, history)
+        if plain is not None:
+            with _draws_undone(generator, x.device):  # the same fresh noise (eta > 0) for both chains
+                plain[0], plain[1] = _update(schedule, k, plain[0], plain_x0, plain[1], solver, eta, generator)
+        x, history = _update(schedule, k, x, x0, history, solver, eta, generator)
     return x0
+
+
+def _clean_x0(model, x: torch.Tensor, t: torch.Tensor, cond: torch.Tensor, guidance: float,
+              mask: torch.Tensor | None, inpaint: tuple[torch.Tensor, torch.Tensor] | None,
+              edit: X0Edit | None, k: int, t_model: int) -> torch.Tensor:
+    """The guided x0 of ``x`` at step ``k`` with the held values and the controls' edit applied."""
+    x0 = guided_x0(model, x, t, cond, guidance, mask)
+    if inpaint is not None:
+        x0 = hold(x0, *inpaint)
+    if edit is not None:
+        x0 = edit(x0, k, t_model)
+    return x0
+
+
+def _update(schedule: Schedule, k: int, x: torch.Tensor, x0: torch.Tensor, history, solver: str, eta: float,
+            generator: torch.Generator | None) -> tuple[torch.Tensor, object]:
+    """The solver's step from ``x`` at step ``k`` given ``x0``: the next ``x`` and the solver's history."""
+    if solver == "ddim":
+        return ddim_step(schedule, k, x, x0, eta, generator), history
+    return dpmpp_2m_step(schedule, k, x, x0, history)
+
+
+@contextmanager
+def _draws_undone(generator: torch.Generator | None, device: torch.device):
+    """Random draws made inside are drawn again after it: ``generator``'s state (or, without one,
+    the default generators' of the CPU and ``device``) is put back on leaving."""
+    if generator is not None:
+        state = generator.get_state()
+        try:
+            yield
+        finally:
+            generator.set_state(state)
+    else:
+        with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
+            yield
 
 
 def check_solver(solver: str, eta: float = 0.0) -> None:

@@ -13,12 +13,13 @@ from __future__ import annotations
 from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
+import torch
 
 from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.layout import CONTACT
 from intergen_phys.motion.normalizer import Normalizer
 from intergen_phys.motion.skeleton import FPS
-from intergen_phys.sampling.joint_edit import JointSpaceEdit
+from intergen_phys.sampling.joint_edit import JointSpaceEdit, decode
 from intergen_phys.sampling.projection import Projection, project_step
 from intergen_phys.workers import WorkerPool
 
@@ -51,6 +52,19 @@ class ProjectionHook(JointSpaceEdit):
         self.finish_params = projection.finish_params
         self.diagnostics: dict[int, list[dict]] = {}
         self.strength = None if fixed is None or not np.any(fixed) else fixed_taper(fixed, self.FIXED_RAMP_FRAMES)
+        self._unprojected: list[np.ndarray] | None = None  # per sample, joints without projection
+
+    @property
+    def unprojected_from(self) -> int | None:
+        """The step from which the loop runs the chain without projection beside this one (its
+        first projected step), where the finish bounds feet by it; else ``None``."""
+        return max(self.schedule) if self.finish_at is not None else None
+
+    def take_unprojected(self, x0: torch.Tensor, k: int) -> None:
+        """The unprojected chain's x0 at step ``k`` (``ddim_loop``'s ``unprojected``): kept, as
+        joints, for the finish's step."""
+        if k == self.finish_at:
+            self._unprojected = [self.joints_of(f) for f in decode(x0, self.normalizer)]
 
     @property
     def finish(self) -> str:
@@ -60,11 +74,14 @@ class ProjectionHook(JointSpaceEdit):
     def active(self, k: int) -> bool:
         return k in self.schedule
 
-    def _job(self, features: np.ndarray, joints: np.ndarray, k: int) -> tuple:
-        """The arguments of :func:`project_step` for one sample at step ``k``."""
+    def _job(self, b: int, features: np.ndarray, joints: np.ndarray, k: int) -> tuple:
+        """The arguments of :func:`project_step` for sample ``b`` at step ``k``."""
         toe_labels = features[..., CONTACT][..., [1, 3]] > 0.5  # L_foot, R_foot channels
         movable = tuple(p not in self.held for p in range(joints.shape[0]))
-        return (joints, self.fps, self.params, toe_labels, movable, self.finish_params if k == self.finish_at else None)
+        if k != self.finish_at:
+            return (joints, self.fps, self.params, toe_labels, movable)
+        unprojected = None if self._unprojected is None else self._unprojected[b]
+        return (joints, self.fps, self.params, toe_labels, movable, self.finish_params, unprojected)
 
     def _taken(self, b: int, k: int, t: int, joints: np.ndarray, projected: np.ndarray, runs: list[dict]) -> np.ndarray:
         """Record sample ``b``'s runs and return the joints the step takes (tapered beside fixed frames)."""
@@ -74,13 +91,14 @@ class ProjectionHook(JointSpaceEdit):
         return joints + self.strength[None, :, None, None] * (projected - joints)
 
     def change(self, b: int, features: np.ndarray, joints: np.ndarray, k: int, t: int) -> np.ndarray:
-        return self._taken(b, k, t, joints, *project_step(*self._job(features, joints, k)))
+        return self._taken(b, k, t, joints, *project_step(*self._job(b, features, joints, k)))
 
     def changes(self, features: np.ndarray, k: int, t: int) -> list[np.ndarray | None]:
         if self.pool is None or features.shape[0] < 2:
             return super().changes(features, k, t)
         joints = [self.joints_of(f) for f in features]
-        futures = [self.pool.submit(project_step, *self._job(f, j, k)) for f, j in zip(features, joints)]
+        futures = [self.pool.submit(project_step, *self._job(b, f, j, k))
+                   for b, (f, j) in enumerate(zip(features, joints))]
         try:
             outcomes = [future.result() for future in futures]
         except BrokenProcessPool as err:  # killed (out of memory) or crashed in native code

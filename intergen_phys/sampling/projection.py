@@ -20,7 +20,10 @@ kinematic strength grounds and unpins what the model predicts; the rigid solve k
 smoothed over time (``Projection.finish_smoothing_s``, default :data:`FINISH_SMOOTHING_S`;
 ``RigidParams.smoothing_s``) and bounds how fast each root gains or loses speed
 (``finish_root_accel_mps2``, :data:`FINISH_ROOT_ACCEL_MPS2`; ``RigidParams.max_root_accel_mps2``):
-the network's prediction shakes and jumps from frame to frame where no body does.
+the network's prediction shakes and jumps from frame to frame where no body does. It also
+damps its solve more than a capture's projection (``finish_damping``, :data:`FINISH_DAMPING`;
+``RigidParams.damping``), and bounds its feet by the sample as it would have been without
+projection (the loop runs that chain beside it: :mod:`.loop`).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import numpy as np
 
 from intergen_phys.errors import ParameterError
 from intergen_phys.physics.project import ProjectionParams, project
+from intergen_phys.physics.rigid import foot_speed_cap_mps
 
 DEFAULT_SCHEDULE = "end4"
 #: What the last scheduled step ends with: ``rigid`` (the rigid solve) or ``none``.
@@ -47,6 +51,11 @@ FINISH_SMOOTHING_S = 1.0 / 30.0
 #: capture at 30 fps stays within about 3.5 g, and the flag's threshold is 49.6 m/s^2; smoothing
 #: alone left pelvis jumps in 14 of 32 predictions, 30 m/s^2 in 8, 20 m/s^2 in none.
 FINISH_ROOT_ACCEL_MPS2 = 20.0
+#: The finish's damping of its differential IK (``RigidParams.damping``, whose default, 0.1, serves
+#: captures and finished clips: less damping tracks them closer). On 64 captured last-step
+#: predictions the finish at 0.1 put 4 samples on the hover flag against 1 at 0.3, 3 on float
+#: against 2, and Phys-Err 15.6 against 15.2 mm: a network's prediction is tracked less closely.
+FINISH_DAMPING = 0.3
 
 
 @dataclass(frozen=True)
@@ -60,6 +69,7 @@ class Projection:
     finish: str = DEFAULT_FINISH
     finish_smoothing_s: float = FINISH_SMOOTHING_S
     finish_root_accel_mps2: float = FINISH_ROOT_ACCEL_MPS2
+    finish_damping: float = FINISH_DAMPING
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
@@ -69,6 +79,8 @@ class Projection:
         if not self.finish_root_accel_mps2 > 0:  # inf: no bound
             raise ParameterError("finish_root_accel_mps2", f"must be more than 0 m/s^2 (inf: no bound), "
                                  f"got {self.finish_root_accel_mps2!r}")
+        if not (np.isfinite(self.finish_damping) and self.finish_damping > 0):
+            raise ParameterError("finish_damping", f"must be a finite number above 0, got {self.finish_damping!r}")
 
     @property
     def finishes_rigid(self) -> bool:
@@ -79,14 +91,16 @@ class Projection:
     def finish_params(self) -> ProjectionParams:
         """The finish's parameters: this projection's, at the rigid strength, tracking the step's
         joints smoothed over ``finish_smoothing_s`` seconds, its roots' acceleration within
-        ``finish_root_accel_mps2``."""
+        ``finish_root_accel_mps2``, damped by ``finish_damping``."""
         return replace(self.params, strength="rigid", rigid=replace(
-            self.params.rigid, smoothing_s=self.finish_smoothing_s, max_root_accel_mps2=self.finish_root_accel_mps2))
+            self.params.rigid, smoothing_s=self.finish_smoothing_s, max_root_accel_mps2=self.finish_root_accel_mps2,
+            damping=self.finish_damping))
 
     @property
     def finish_settings(self) -> dict[str, float]:
         """What ``meta.projection`` records of the finish's own settings."""
-        return {"finish_smoothing_s": self.finish_smoothing_s, "finish_root_accel_mps2": self.finish_root_accel_mps2}
+        return {"finish_smoothing_s": self.finish_smoothing_s, "finish_root_accel_mps2": self.finish_root_accel_mps2,
+                "finish_damping": self.finish_damping}
 
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""
@@ -94,19 +108,26 @@ class Projection:
 
 
 def project_step(joints: np.ndarray, fps: float, params: ProjectionParams, contacts: np.ndarray,
-                 movable: tuple[bool, ...], finish: ProjectionParams | None = None) -> tuple[np.ndarray, list[dict]]:
+                 movable: tuple[bool, ...], finish: ProjectionParams | None = None,
+                 unprojected: np.ndarray | None = None) -> tuple[np.ndarray, list[dict]]:
     """One scheduled step's projection of one sample: ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at
     ``params``' strength, then, with ``finish``, the rigid solve on that result with the same toe
-    ``contacts`` ``(P, T, 2)`` and held persons. Returns the joints and one diagnostics dict per run
-    (the finish's marked ``"finish": true``). A job of its own (torch-free, picklable), so a
-    batch's samples can be projected in worker processes."""
+    ``contacts`` ``(P, T, 2)`` and held persons, its feet no faster than ``unprojected``'s (the
+    same sample without projection, ``(P, T, 22, 3)``; without it, than ``joints``': the
+    kinematic strength's releases can be faster). Returns the joints and one diagnostics dict per
+    run (the finish's marked ``"finish": true``, with the bound it kept, ``foot_speed_bound_mps``
+    per movable person, and what gave it, ``foot_speed_reference``). A job of its own (torch-free,
+    picklable), so a batch's samples can be projected in worker processes."""
     result = project(joints, fps, params, contacts=contacts, movable=movable)
     runs = [result.diagnostics]
     if finish is not None:
-        # the finish's feet no faster than the network's prediction has them (the kinematic
-        # strength's releases can be faster)
-        result = project(result.joints, fps, finish, contacts=contacts, movable=movable, speed_reference=joints)
-        runs.append({"finish": True, **result.diagnostics})
+        reference = joints if unprojected is None else unprojected
+        result = project(result.joints, fps, finish, contacts=contacts, movable=movable, speed_reference=reference)
+        bounds = [round(foot_speed_cap_mps(person, fps, finish.rigid, floor=False), 4) if free else None
+                  for person, free in zip(reference, movable)]
+        runs.append({"finish": True, **result.diagnostics,
+                     "foot_speed_reference": "prediction" if unprojected is None else "unprojected",
+                     "foot_speed_bound_mps": bounds})
     return result.joints, runs
 
 

@@ -170,8 +170,11 @@ class Sampler:
         with torch.inference_mode():
             cond = self.text.encode(prompts).to(self.device)
             x_t = self.noise(len(prompts), frames, seed) if noise is None else noise
+            # The finish bounds its feet by the sample without projection: the loop runs that chain too.
+            reference = projection.unprojected_from if isinstance(projection, ProjectionHook) else None
             x0 = ddim_loop(self.net, cond, x_t, steps=steps, guidance=guidance, inpaint=inpaint, edit=edit,
-                           projection=projection, progress=progress, solver=solver)
+                           projection=projection, progress=progress, solver=solver, unprojected_from=reference,
+                           unprojected=None if reference is None else projection.take_unprojected)
         features = x0.float().cpu().reshape(len(prompts), frames, 2, FEATURE_DIM).permute(0, 2, 1, 3)
         return self.normalizer.denormalize(features)
 
@@ -214,6 +217,9 @@ class Sampler:
             windows, batch = 1, min(batch_size, clips)
             calls, length = -(-clips // batch) * steps, frames
         projecting = 0.0
+        if projection is not None and projection.finishes_rigid and projection.step_indices(steps):
+            # the unprojected chain beside the projected one, from the first projected step
+            calls += calls // steps * (max(projection.step_indices(steps)) + 1)
         if projection is not None and projection.step_indices(steps):
             side_by_side = max(min(int(self.projection_workers), batch), 1)
             batches = -(-clips // batch) * windows
