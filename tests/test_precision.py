@@ -54,3 +54,37 @@ def test_auto_tries_only_what_the_cpu_runs_natively_and_keeps_the_fastest():
         name, seconds, _ = fastest(model, ["fp32", "int8"], (torch.zeros(2, 8),), repeats=3,
                                 clock=lambda ticks=ticks: float(next(ticks)))
         assert name == picked and seconds["fp32"] == 1.0 and seconds["int8"] == int8_seconds
+
+
+def test_a_prepared_network_has_ordinary_weights_wherever_it_is_prepared():
+    """bf16 and int8 copies are cast outside inference mode even when prepared inside it (as
+    ``fastest`` does): a bf16 copy with inference-tensor weights ran 10x slower on a CPU with
+    native bf16, so ``auto`` never chose bf16 there."""
+    import torch
+
+    from intergen_phys.sampling.precision import prepare
+
+    model = torch.nn.Sequential(torch.nn.Linear(8, 8))
+    with torch.inference_mode():
+        bf16 = prepare(model, "bf16")
+        int8 = prepare(model, "int8")
+        nets = {"bf16": _timed_bf16(model)}
+    for net in (bf16.model, nets["bf16"].model):
+        assert all(not p.is_inference() and p.dtype == torch.bfloat16 for p in net.parameters())
+    assert not any(t.is_inference() for t in int8.state_dict().values() if isinstance(t, torch.Tensor))
+
+
+def _timed_bf16(model):
+    """The bf16 network ``fastest`` hands back, on a model called as the denoiser is ``(x, t, cond)``."""
+    import torch
+
+    class Denoiser(torch.nn.Module):
+        def __init__(self, inner):
+            super().__init__()
+            self.inner = inner
+
+        def forward(self, x, t, cond, mask=None):
+            return self.inner(x)
+
+    return fastest(Denoiser(model), ["fp32", "bf16"], (torch.zeros(2, 8), torch.zeros(2), torch.zeros(2, 1)),
+                   repeats=1)[2]["bf16"]

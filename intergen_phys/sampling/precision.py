@@ -134,7 +134,11 @@ class _CastModel:
     ``Module.to`` casts in place, and ``auto`` times fp32 on the same model before or after)."""
 
     def __init__(self, model: torch.nn.Module, dtype: torch.dtype) -> None:
-        self.model, self.dtype = copy.deepcopy(model).to(dtype), dtype
+        # Cast outside inference mode, wherever it is called from: a copy cast inside it has
+        # inference-tensor weights, on which a call of the small preset took 10x as long (483
+        # against 47 ms on AVX512_BF16; ``auto``, which prepares inside it, never chose bf16).
+        with torch.inference_mode(False):
+            self.model, self.dtype = copy.deepcopy(model).to(dtype), dtype
 
     def __call__(self, x, t, cond, mask=None):
         mask = None if mask is None else mask.to(self.dtype)
@@ -150,7 +154,8 @@ def prepare(model: torch.nn.Module, precision: str):
     if precision == "int8":
         from torch.ao.quantization import quantize_dynamic
 
-        with warnings.catch_warnings():  # torch.ao.quantization announces its move to torchao
+        # outside inference mode, as _CastModel casts; torch.ao.quantization announces its move to torchao
+        with warnings.catch_warnings(), torch.inference_mode(False):
             warnings.simplefilter("ignore")
             return quantize_dynamic(model, {torch.nn.Linear}, dtype=torch.qint8)
     raise ValueError(f"unresolved precision {precision!r}")
