@@ -265,3 +265,30 @@ def test_a_scene_from_the_template_is_the_scene_built_afresh():
     zero = build_scene(np.where(np.arange(21) == 5, 0.0, reference)[None].repeat(2, 0))
     assert sum(zero.model.geom_type == sphere) == 2 + 2  # each head, and each 0-length waist
     assert sum(build_scene().model.geom_type == sphere) == 2
+
+
+def test_contact_bookkeeping_counts_each_pair_once_per_frame():
+    """Person-person contacts as MuJoCo reports them (two for one near-parallel pair, either
+    order): the summed penetration adds each pair's deepest contact per frame, the pair depths
+    keep each pair's deepest over the clip, and the near pairs are named once per frame."""
+    from types import SimpleNamespace
+
+    from intergen_phys.physics.metrics import person_contacts, summed_penetration
+
+    names = ["a_hand", "a_chest", "b_hand", "b_chest", "floor"]
+    person = np.array([0, 0, 1, 1, -1])
+    scene = SimpleNamespace(model=SimpleNamespace(ngeom=len(names)), geom_names=names, geom_person=person,
+                            between_bodies=lambda g: (person[g[:, 0]] >= 0) & (person[g[:, 1]] >= 0)
+                            & (person[g[:, 0]] != person[g[:, 1]]))
+    # frame 0: a_hand-b_chest twice (3 and 5 cm deep), b_chest-a_chest 2 cm (the other order);
+    # frame 2: a_hand-b_chest 1 mm, a_chest-b_hand 1 cm apart; a contact with the floor, ignored
+    poses = SimpleNamespace(body_xpos=np.zeros((3, 1, 3)), contact_frame=np.array([0, 0, 0, 2, 2, 1]),
+                            contact_geom=np.array([[0, 3], [3, 0], [3, 1], [0, 3], [1, 2], [0, 4]]),
+                            contact_dist=np.array([-0.03, -0.05, -0.02, -0.001, 0.01, -0.02]))
+    np.testing.assert_allclose(summed_penetration(scene, poses, []), [0.07, 0.0, 0.001])
+    params = MetricParams()
+    contacts = person_contacts(scene, poses, [], params)
+    assert contacts.pair_depth == pytest.approx({"a_hand|b_chest": 0.05, "a_chest|b_chest": 0.02})  # over 1 cm
+    assert contacts.near_pairs[0] == {"a_hand|b_chest", "a_chest|b_chest"}
+    assert contacts.near_pairs[1] == set() and contacts.near_pairs[2] == {"a_hand|b_chest", "a_chest|b_hand"}
+    np.testing.assert_allclose(contacts.depth, [0.05, 0.0, 0.001])

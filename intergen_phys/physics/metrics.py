@@ -272,16 +272,30 @@ def person_contacts(scene: Scene, poses: PoseResult, hands: list[HandContact], p
     close = dist < params.contact_distance_m
     near = np.zeros(frames, dtype=bool)
     near[t[close]] = True
-    key_of = lambda i, j: "|".join(sorted((names[i], names[j])))  # noqa: E731
+    # Pairs by number (geom i * ngeom + geom j, either order: one pair), named once per pair: a
+    # clip has thousands of contacts but a few dozen pairs (a Python step per contact was a third
+    # of the metrics' time on a 300-frame pair walking side by side).
+    ngeom = len(names)
+    code = np.minimum(a, b) * ngeom + np.maximum(a, b)
+    codes, pair_of = np.unique(code, return_inverse=True)
+    pair_names = np.array(["|".join(sorted((names[c // ngeom], names[c % ngeom]))) for c in codes], dtype=object)
     near_pairs: list[set[str]] = [set() for _ in range(frames)]
-    for f, i, j in zip(t[close], a[close], b[close]):
-        near_pairs[f].add(key_of(i, j))
-    pair_depth: dict[str, float] = {}
+    seen = np.unique(t[close] * len(codes) + pair_of[close])  # each (frame, pair) once, by frame
+    for f, pairs in zip(*_grouped(seen // max(len(codes), 1), seen % max(len(codes), 1))):
+        near_pairs[f] = set(pair_names[pairs])
     deep = -dist > params.penetration_tolerance_m
-    for i, j, d in zip(a[deep], b[deep], -dist[deep]):
-        key = key_of(i, j)
-        pair_depth[key] = max(pair_depth.get(key, 0.0), float(d))
+    deepest = np.zeros(len(codes))
+    np.maximum.at(deepest, pair_of[deep], -dist[deep])
+    pair_depth = {str(pair_names[k]): float(deepest[k]) for k in np.unique(pair_of[deep])}
     return PersonContacts(depth, near, pair_depth, near_pairs, t, np.stack([a, b], axis=1), dist)
+
+
+def _grouped(keys: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The distinct ``keys`` (sorted already) and, for each, its ``values``."""
+    if not len(keys):
+        return keys, []
+    starts = np.flatnonzero(np.diff(keys, prepend=keys[0] - 1))
+    return keys[starts], np.split(values, starts[1:])
 
 
 def summed_penetration(scene: Scene, poses: PoseResult, hands: list[HandContact]) -> np.ndarray:
@@ -293,13 +307,11 @@ def summed_penetration(scene: Scene, poses: PoseResult, hands: list[HandContact]
     t = poses.contact_frame[between]
     pair = np.sort(poses.contact_geom[between], axis=1)
     key = (t * scene.model.ngeom + pair[:, 0]) * scene.model.ngeom + pair[:, 1]
-    deepest: dict[int, tuple[int, float]] = {}
-    for k, f, d in zip(key, t, -poses.contact_dist[between]):
-        if d > deepest.get(int(k), (0, 0.0))[1]:
-            deepest[int(k)] = (int(f), float(d))
+    keys, which = np.unique(key, return_inverse=True)  # each (frame, pair) once
+    deepest = np.zeros(len(keys))
+    np.maximum.at(deepest, which, -poses.contact_dist[between])
     out = np.zeros(frames)
-    for f, d in deepest.values():
-        out[f] += d
+    np.add.at(out, keys // scene.model.ngeom**2, deepest)
     for hand in hands:
         out += hand.depth
     return out
