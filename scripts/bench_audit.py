@@ -6,7 +6,7 @@ against its length (100 to 10,000 frames), and ``intergen-phys audit`` end to en
 ``--folder`` clips of 120-300 frames with ``--workers 1`` and ``--workers 2`` (process start,
 imports and report writing included), against the single-clip rate times the workers.
 
-    python scripts/bench_audit.py [--frames 300] [--repeats 7] [--folder 1000]
+    python scripts/bench_audit.py [--frames 300] [--repeats 7] [--folder 1000] [--paths native avx2]
 
 Needs the bench extra for the baseline: pip install -e '.[bench]' (python-fcl).
 """
@@ -30,6 +30,9 @@ from intergen_phys.physics.capsules import geom_capsules
 from intergen_phys.physics.metrics import measure
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.scene import run_poses
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from kernel_paths import avx2_user_environment, cpu_flags  # noqa: E402  (a script beside this one)
 
 
 def two_person_clip(frames: int, offset: float = 0.1) -> np.ndarray:
@@ -105,7 +108,20 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--folder", type=int, default=1000, help="clips in the end-to-end run (0: skip it)")
+    parser.add_argument("--paths", nargs="+", choices=["native", "avx2"], default=["native"],
+                        help="also the one-clip figures with NumPy's and torch's AVX2 paths forced (an AVX-512 CPU "
+                             "measuring an AVX2 user's; MuJoCo runs its own build either way)")
     args = parser.parse_args()
+    if "avx2" in args.paths:
+        if "avx512f" not in cpu_flags():
+            print("avx2: this CPU has no AVX-512, its own figures are the AVX2 ones")
+        else:
+            print("== avx2 path (NumPy's AVX-512 targets and ATen's disabled: scripts/kernel_paths.py):", flush=True)
+            subprocess.run([sys.executable, __file__, "--frames", str(args.frames), "--repeats", str(args.repeats),
+                            "--folder", "0"], env=avx2_user_environment(), check=True)
+        if "native" not in args.paths:
+            return
+        print("== native path:", flush=True)
     cores = sorted(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {cores[0]})
     joints = two_person_clip(args.frames)

@@ -13,15 +13,14 @@ vector (text encoding is a one-off ~10 ms per prompt and is excluded).
 
 ``--paths native avx2`` measures both kinds of user CPU in one run on an AVX-512 machine: the rows
 of ``avx2`` come from this script run again with the AVX2 kernels forced
-(``ATEN_CPU_CAPABILITY=avx2``, ``ONEDNN_MAX_CPU_ISA=AVX2``, ``MKL_ENABLE_INSTRUCTIONS=AVX2``: oneDNN
-then has no native bf16 either) and the CPU flags that ``--fast``'s choice reads emulated as an
-AVX2 CPU's (``INTERGEN_PHYS_CPU_FLAGS``, the AVX-512 and AMX flags left out).
+(``ATEN_CPU_CAPABILITY=avx2``, ``ONEDNN_MAX_CPU_ISA=AVX2``, ``MKL_ENABLE_INSTRUCTIONS=AVX2``, NumPy's
+AVX-512 targets disabled: oneDNN then has no native bf16 either) and the CPU flags that ``--fast``'s
+choice reads emulated as an AVX2 CPU's (``kernel_paths.avx2_user_environment``).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import time
@@ -33,6 +32,9 @@ from intergen_phys.model.denoiser import InterDenoiser, preset
 from intergen_phys.model.schedule import FAST_STEPS
 from intergen_phys.sampling.loop import ddim_loop
 from intergen_phys.sampling.precision import candidates, cpu_flags, fastest, prepare
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from kernel_paths import avx2_user_environment  # noqa: E402  (a script beside this one)
 
 
 def bench(name: str, precision: str, frames: int, steps: int, solver: str = "ddim") -> tuple[float, int]:
@@ -84,15 +86,6 @@ def profile_step(name: str, frames: int, steps: int = 10) -> None:
         print(f"  {group:40s} {ms:7.2f} ms  {ms / whole:6.1%}")
 
 
-def avx2_environment() -> dict[str, str]:
-    """The environment of this script's ``avx2`` rows: AVX2 kernels forced, an AVX2 CPU's flags."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from kernel_paths import AVX2
-
-    flags = sorted(f for f in cpu_flags() if not f.startswith(("avx512", "amx")))
-    return {**os.environ, **AVX2, "INTERGEN_PHYS_CPU_FLAGS": " ".join(flags)}
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=210)
@@ -116,7 +109,7 @@ def main() -> None:
                 continue
             command = [sys.executable, __file__, "--rows-only", "--no-profile", "--frames", str(args.frames),
                        "--steps", str(args.steps), "--paths", "native", "--presets", *args.presets]
-            subprocess.run(command, env=avx2_environment(), check=True)
+            subprocess.run(command, env=avx2_user_environment(), check=True)
             continue
         label = torch.backends.cpu.get_cpu_capability().lower()  # the ATen kernels that run
         for name in args.presets:

@@ -26,7 +26,9 @@ from pathlib import Path
 
 SCALAR = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2", "ONEDNN_MAX_CPU_ISA": "SSE41",
           "OMP_NUM_THREADS": "1"}
-AVX2 = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_ENABLE_INSTRUCTIONS": "AVX2", "ONEDNN_MAX_CPU_ISA": "AVX2"}
+# NumPy's own dispatch too (2.x groups AVX-512 as X86_V4 and the AVX512_* targets; unknown names are ignored).
+AVX2 = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_ENABLE_INSTRUCTIONS": "AVX2", "ONEDNN_MAX_CPU_ISA": "AVX2",
+        "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR"}
 
 
 def cpu_flags(cpuinfo: str | None = None) -> set[str]:
@@ -40,6 +42,16 @@ def cpu_flags(cpuinfo: str | None = None) -> set[str]:
         if line.startswith("flags"):
             return set(line.split(":", 1)[1].split())
     return set()
+
+
+def avx2_user_environment(flags: set[str] | None = None) -> dict[str, str]:
+    """This process's environment as on an AVX2 user's CPU, for benchmarks run on an AVX-512 one:
+    the AVX2 kernels forced (:data:`AVX2`) and the CPU flags that ``--precision auto`` reads
+    emulated without the AVX-512 and AMX ones (``INTERGEN_PHYS_CPU_FLAGS``). MuJoCo and ONNX
+    Runtime pick their own instructions and cannot be held to AVX2 this way."""
+    flags = cpu_flags() if flags is None else flags
+    kept = sorted(f for f in flags if not f.startswith(("avx512", "amx")))
+    return {**os.environ, **AVX2, "INTERGEN_PHYS_CPU_FLAGS": " ".join(kept)}
 
 
 def kernel_paths(flags: set[str] | None = None) -> dict[str, dict[str, str]]:
