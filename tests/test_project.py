@@ -469,8 +469,8 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     np.testing.assert_array_equal(out, joints + 2.0)
     assert [d.get("finish", False) for d in diagnostics] == [False, True]
     assert diagnostics[1]["foot_speed_reference"] == "prediction"
-    # the finish alone tracks the step's joints smoothed over time (one frame at 30 fps)
-    assert smoothing == [0.0, projection_module.FINISH_SMOOTHING_S] and smoothing[1] == pytest.approx(1 / 30)
+    # the finish alone tracks the step's joints smoothed over time (1.5 frames at 30 fps)
+    assert smoothing == [0.0, projection_module.FINISH_SMOOTHING_S] and smoothing[1] == pytest.approx(0.05)
     # with the unprojected chain's x0 handed over at the finish's step, the finish is bounded by it
     hook = hook_module.ProjectionHook(identity, Projection("end2"), steps=10, held=(1,))
     assert hook.unprojected_from == 1  # the chain forks at the first projected step
@@ -526,7 +526,7 @@ def test_default_projected_samples_keep_one_set_of_bone_lengths():
     from_features = finished.features[..., POS].reshape(2, 40, 22, 3).astype(np.float64)
     assert bone_lengths(from_features).std(axis=1).max() < 2e-5
     assert finished.meta["projection"]["finish"] == "rigid"
-    assert finished.meta["projection"]["finish_smoothing_s"] == pytest.approx(1 / 30)  # recorded, reproducible
+    assert finished.meta["projection"]["finish_smoothing_s"] == pytest.approx(0.05)  # recorded, reproducible
     assert finished.meta["projection"]["finish_root_accel_mps2"] == 20.0
     assert finished.meta["projection"]["finish_damping"] == 0.3
     assert [s.get("finish", False) for s in finished.meta["projection"]["steps"]] == [False, False, True]

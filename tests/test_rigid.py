@@ -428,25 +428,28 @@ def test_the_solve_collides_the_bodies_the_audit_sees(source):
 
 
 def test_smoothing_takes_the_shake_out_and_keeps_the_steps():
-    """``smoothing_s`` (the sampling finish's one frame): a walk whose every joint shakes by
+    """``smoothing_s`` (the sampling finish's 1.5 frames): a walk whose every joint shakes by
     +-1.5 cm from frame to frame (a network's prediction) comes out under the real-capture
     thresholds of the jitter and teleport flags, and its swings keep their height; without the
     smoothing the shake stays."""
     from intergen_phys.physics.metrics import shipped_thresholds
+    from intergen_phys.sampling.projection import FINISH_DAMPING, FINISH_SMOOTHING_S
 
     thresholds = shipped_thresholds()
     clean = walk(90)[None].astype(np.float64)
     shake = 0.015 * np.where(np.arange(90) % 2, 1.0, -1.0)[None, :, None, None] * np.array([1.0, 0.3, 1.0])
     shaken = clean + shake
     assert measure(shaken, FPS).metrics["jitter_relative"] > thresholds["jitter_relative"]
-    smooth = replace(RIGID, rigid=replace(RIGID.rigid, smoothing_s=1 / 30))
+    smooth = replace(RIGID, rigid=replace(RIGID.rigid, smoothing_s=FINISH_SMOOTHING_S, damping=FINISH_DAMPING))
     out = project(shaken, FPS, smooth).joints
     metrics = measure(out, FPS).metrics
     assert metrics["jitter_relative"] < thresholds["jitter_relative"]
     assert metrics["pelvis_accel_max"] < thresholds["pelvis_accel_max"]
     swing = clean[0, :, 10, 1].max() - clean[0, :, 10, 1].min()
-    # measured 1.11x (0.66x at 4 frames' smoothing)
+    # measured 1.06x (0.66x at 4 frames' smoothing); the clean walk's own swing 0.92x
     assert 0.9 * swing < out[0, :, 10, 1].max() - out[0, :, 10, 1].min() < 1.2 * swing
+    calm = project(clean, FPS, smooth).joints
+    assert 0.85 * swing < calm[0, :, 10, 1].max() - calm[0, :, 10, 1].min() < 1.05 * swing
     kept = measure(project(shaken, FPS, RIGID).joints, FPS).metrics
     assert kept["jitter_relative"] > thresholds["jitter_relative"]
 

@@ -41,12 +41,14 @@ DEFAULT_SCHEDULE = "end4"
 #: What the last scheduled step ends with: ``rigid`` (the rigid solve) or ``none``.
 FINISHES = ("rigid", "none")
 DEFAULT_FINISH = "rigid"
-#: The finish's temporal smoothing of what it tracks (s, a Gaussian's standard deviation): one
-#: frame at 30 fps. The demo model's predictions have a median joint acceleration per speed 2.6x
-#: the jitter flag's real-capture threshold and pelvis accelerations 3.4x the teleport flag's; one
-#: frame keeps a 2 Hz step's swing within 8 % and takes a frame-to-frame alternation below 1 %
-#: (measured on 32 last-step predictions: jitter flags 28 -> 8, teleport 28 -> 14; see the README).
-FINISH_SMOOTHING_S = 1.0 / 30.0
+#: The finish's temporal smoothing of what it tracks (s, a Gaussian's standard deviation): 1.5
+#: frames at 30 fps. The demo model's predictions have a median joint acceleration per speed 2.6x
+#: the jitter flag's real-capture threshold and pelvis accelerations 3.4x the teleport flag's. On 64
+#: captured last-step predictions (the finish alone, its feet bounded by the unprojected samples)
+#: the jitter flag fell on 15 of them at 1 frame, 6 at 1.25 (a teleport flag too), 2 at 1.5 and 1
+#: at 2 frames (float 2 -> 4 and slide 9 -> 12 there); at 1.5 frames a 2 Hz step's swing keeps
+#: 82 % of its height (92 % at one frame), and glide flags fell 3 -> 1 (see the README).
+FINISH_SMOOTHING_S = 1.5 / 30.0
 #: The finish's bound on how fast a root gains or loses speed (m/s^2, per axis): the pelvis of real
 #: capture at 30 fps stays within about 3.5 g, and the flag's threshold is 49.6 m/s^2; smoothing
 #: alone left pelvis jumps in 14 of 32 predictions, 30 m/s^2 in 8, 20 m/s^2 in none.
