@@ -20,6 +20,7 @@ and exits non-zero if any run fails.
 from __future__ import annotations
 
 import os
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -63,13 +64,18 @@ def kernel_paths(flags: set[str] | None = None) -> dict[str, dict[str, str]]:
     return paths
 
 
+def shell_form(env: dict[str, str]) -> str:
+    """``env`` as a shell prefix a user can paste (values with spaces quoted)."""
+    return " ".join(f"{k}={shlex.quote(v)}" for k, v in env.items())
+
+
 def run_under_each(command: list[str], include_native: bool = False) -> int:
     """Run ``command`` once per forced kernel path; the number of failed runs."""
     failed = 0
     for name, env in kernel_paths().items():
         if name == "native" and not include_native:
             continue
-        shown = " ".join(f"{k}={v}" for k, v in env.items())
+        shown = shell_form(env)
         print(f"== kernel path {name}: {shown}", flush=True)
         if subprocess.run(command, env={**os.environ, **env}).returncode != 0:
             print(f"== kernel path {name}: FAILED", flush=True)
@@ -80,7 +86,7 @@ def run_under_each(command: list[str], include_native: bool = False) -> int:
 def main(argv: list[str]) -> int:
     if argv[:1] == ["list"]:
         for name, env in kernel_paths().items():
-            print(f"{name:15s} " + (" ".join(f"{k}={v}" for k, v in env.items()) or "(the CPU's own paths)"))
+            print(f"{name:15s} " + (shell_form(env) or "(the CPU's own paths)"))
         return 0
     if argv[:1] == ["run"] and "--" in argv and argv.index("--") + 1 < len(argv):
         return 1 if run_under_each(argv[argv.index("--") + 1:]) else 0
