@@ -32,7 +32,7 @@ from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.scene import run_poses
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from kernel_paths import avx2_user_environment, cpu_flags  # noqa: E402  (a script beside this one)
+from kernel_paths import rerun_as_avx2_user  # noqa: E402  (a script beside this one)
 
 
 def two_person_clip(frames: int, offset: float = 0.1) -> np.ndarray:
@@ -113,12 +113,10 @@ def main() -> None:
                              "measuring an AVX2 user's; MuJoCo runs its own build either way)")
     args = parser.parse_args()
     if "avx2" in args.paths:
-        if "avx512f" not in cpu_flags():
-            print("avx2: this CPU has no AVX-512, its own figures are the AVX2 ones")
-        else:
-            print("== avx2 path (NumPy's AVX-512 targets and ATen's disabled: scripts/kernel_paths.py):", flush=True)
-            subprocess.run([sys.executable, __file__, "--frames", str(args.frames), "--repeats", str(args.repeats),
-                            "--folder", "0"], env=avx2_user_environment(), check=True)
+        print("== avx2 path (NumPy's AVX-512 targets and ATen's disabled: scripts/kernel_paths.py):", flush=True)
+        if not rerun_as_avx2_user([sys.executable, __file__, "--frames", str(args.frames),
+                                   "--repeats", str(args.repeats), "--folder", "0"]):
+            print("  this CPU has no AVX-512: its own figures are the AVX2 ones")
         if "native" not in args.paths:
             return
         print("== native path:", flush=True)

@@ -15,13 +15,12 @@ vector (text encoding is a one-off ~10 ms per prompt and is excluded).
 of ``avx2`` come from this script run again with the AVX2 kernels forced
 (``ATEN_CPU_CAPABILITY=avx2``, ``ONEDNN_MAX_CPU_ISA=AVX2``, ``MKL_ENABLE_INSTRUCTIONS=AVX2``, NumPy's
 AVX-512 targets disabled: oneDNN then has no native bf16 either) and the CPU flags that ``--fast``'s
-choice reads emulated as an AVX2 CPU's (``kernel_paths.avx2_user_environment``).
+choice reads emulated as an AVX2 CPU's (``kernel_paths.rerun_as_avx2_user``).
 """
 
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,7 +33,7 @@ from intergen_phys.sampling.loop import ddim_loop
 from intergen_phys.sampling.precision import candidates, cpu_flags, fastest, prepare
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from kernel_paths import avx2_user_environment  # noqa: E402  (a script beside this one)
+from kernel_paths import rerun_as_avx2_user  # noqa: E402  (a script beside this one)
 
 
 def bench(name: str, precision: str, frames: int, steps: int, solver: str = "ddim") -> tuple[float, int]:
@@ -104,12 +103,10 @@ def main() -> None:
               f"{'--fast / fp32':>14s}")
     for path in args.paths:
         if path == "avx2":
-            if "avx512f" not in cpu_flags() and not args.rows_only:
-                print("avx2    (this CPU has no AVX-512: its native rows are the AVX2 ones)")
-                continue
             command = [sys.executable, __file__, "--rows-only", "--no-profile", "--frames", str(args.frames),
                        "--steps", str(args.steps), "--paths", "native", "--presets", *args.presets]
-            subprocess.run(command, env=avx2_user_environment(), check=True)
+            if not rerun_as_avx2_user(command):
+                print("avx2    (this CPU has no AVX-512: its native rows are the AVX2 ones)")
             continue
         label = torch.backends.cpu.get_cpu_capability().lower()  # the ATen kernels that run
         for name in args.presets:

@@ -55,6 +55,15 @@ def avx2_user_environment(flags: set[str] | None = None) -> dict[str, str]:
     return {**os.environ, **AVX2, "INTERGEN_PHYS_CPU_FLAGS": " ".join(kept)}
 
 
+def rerun_as_avx2_user(command: list[str]) -> bool:
+    """Run ``command`` (a benchmark rerunning itself) in :func:`avx2_user_environment`, where this
+    CPU has AVX-512 (else it has nothing to force; returns whether it ran). A failed run raises."""
+    if "avx512f" not in cpu_flags():
+        return False
+    subprocess.run(command, env=avx2_user_environment(), check=True)
+    return True
+
+
 def kernel_paths(flags: set[str] | None = None) -> dict[str, dict[str, str]]:
     """Name -> environment of each kernel path this CPU can run, ``native`` (nothing forced) first."""
     flags = cpu_flags() if flags is None else flags

@@ -1,5 +1,7 @@
 """The projection operator and physics-projected sampling."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -489,6 +491,11 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     assert finish["foot_speed_reference"] == "unprojected"
     assert finish["foot_speed_bound_mps"][0] == pytest.approx(fastest_foot_mps(unprojected[:1], 30.0), rel=1e-4)
     assert finish["foot_speed_bound_mps"][1] is None  # the held person is not moved
+    unlimited = ProjectionParams(rigid=replace(ProjectionParams().rigid, limit_foot_speed=False))
+    free = hook_module.ProjectionHook(identity, Projection("end2", unlimited), steps=10, held=(1,))
+    free.take_unprojected(x0, k=0)
+    free.change(0, features, joints, k=0, t=0)
+    assert free.diagnostics[0][-1]["foot_speed_bound_mps"] == [None, None]  # no limit: no bound reported
     for no_finish in (Projection("end2", finish="none"), Projection("end2", ProjectionParams(strength="rigid"))):
         assert hook_module.ProjectionHook(identity, no_finish, steps=10).unprojected_from is None
     run(Projection("end2", finish_smoothing_s=0.0), k=0)

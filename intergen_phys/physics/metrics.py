@@ -281,7 +281,7 @@ def person_contacts(scene: Scene, poses: PoseResult, hands: list[HandContact], p
     pair_names = np.array(["|".join(sorted((names[c // ngeom], names[c % ngeom]))) for c in codes], dtype=object)
     near_pairs: list[set[str]] = [set() for _ in range(frames)]
     seen = np.unique(t[close] * len(codes) + pair_of[close])  # each (frame, pair) once, by frame
-    for f, pairs in zip(*_grouped(seen // max(len(codes), 1), seen % max(len(codes), 1))):
+    for f, pairs in zip(*_grouped(*np.divmod(seen, max(len(codes), 1)))):
         near_pairs[f] = set(pair_names[pairs])
     deep = -dist > params.penetration_tolerance_m
     deepest = np.zeros(len(codes))

@@ -102,16 +102,18 @@ def ddim_loop(
     schedule = Schedule.build(steps) if solver == "ddim" else Schedule.log_snr_uniform(steps)
     x = x0 = noise
     history = None
-    plain: list | None = None  # the unprojected chain's [x_t, history], once it has forked
+    # The unprojected chain's x_t and solver history, once it has forked from the projected one.
+    plain_x: torch.Tensor | None = None
+    plain_history = None
     loop = range(steps - 1, -1, -1)
     for k in tqdm(loop, desc="DDIM" if solver == "ddim" else "DPM-Solver++", leave=False) if progress else loop:
         t_model = int(schedule.timesteps[k])
         t = torch.full((x.shape[0],), t_model, dtype=torch.long, device=x.device)
-        if projection is not None and unprojected is not None and k <= unprojected_from and plain is None:
-            plain = [x, history]  # the two chains are one until the first projection
-        if plain is not None:
+        if projection is not None and unprojected is not None and k <= unprojected_from and plain_x is None:
+            plain_x, plain_history = x, history  # the two chains are one until the first projection
+        if plain_x is not None:
             # A call of its own, as the sample without projection makes it (the same batch size).
-            plain_x0 = _clean_x0(model, plain[0], t, cond, guidance, mask, inpaint, edit, k, t_model)
+            plain_x0 = _clean_x0(model, plain_x, t, cond, guidance, mask, inpaint, edit, k, t_model)
             unprojected(plain_x0, k)
         x0 = _clean_x0(model, x, t, cond, guidance, mask, inpaint, edit, k, t_model)
         if projection is not None:
@@ -119,9 +121,9 @@ def ddim_loop(
             if projected is not x0 and inpaint is not None:  # the projection moved x0: held values back
                 projected = hold(projected, *inpaint)
             x0 = projected
-        if plain is not None:
+        if plain_x is not None:
             with _draws_undone(generator, x.device):  # the same fresh noise (eta > 0) for both chains
-                plain[0], plain[1] = _update(schedule, k, plain[0], plain_x0, plain[1], solver, eta, generator)
+                plain_x, plain_history = _update(schedule, k, plain_x, plain_x0, plain_history, solver, eta, generator)
         x, history = _update(schedule, k, x, x0, history, solver, eta, generator)
     return x0
 

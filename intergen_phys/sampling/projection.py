@@ -125,7 +125,8 @@ def project_step(joints: np.ndarray, fps: float, params: ProjectionParams, conta
     if finish is not None:
         reference = joints if unprojected is None else unprojected
         result = project(result.joints, fps, finish, contacts=contacts, movable=movable, speed_reference=reference)
-        bounds = [round(foot_speed_cap_mps(person, fps, finish.rigid, floor=False), 4) if free else None
+        limited = finish.rigid.limit_foot_speed  # without the limit nothing bounds them
+        bounds = [round(foot_speed_cap_mps(person, fps, finish.rigid, floor=False), 4) if free and limited else None
                   for person, free in zip(reference, movable)]
         runs.append({"finish": True, **result.diagnostics,
                      "foot_speed_reference": "prediction" if unprojected is None else "unprojected",
