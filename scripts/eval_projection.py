@@ -43,8 +43,10 @@ SEEDS = 4
 # (schedule, strength, finish): plain, the default (kinematic steps, the last one finished by the
 # rigid solve), the same without the finish (the default before it), two other schedules, the
 # default schedule with the simulation-based strength, and the rigid constrained solve at every
-# step of the default schedule and at the last step only.
-RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", "kinematic", "none"),
+# step of the default schedule and at the last step only; "unsettled": the rigid finish without
+# its second solve of the quiet stances the audit sees (``Projection.finish_settles``).
+RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", "kinematic", "unsettled"),
+        ("end4", "kinematic", "none"),
         ("end8", "kinematic", "none"), ("every10", "kinematic", "none"), ("end4", "simulation", "none"),
         ("end4", "rigid", "rigid"), ("end1", "rigid", "rigid")]
 
@@ -52,6 +54,8 @@ RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", 
 def run_name(schedule: str, strength: str, finish: str) -> str:
     """A row's name: the schedule, the strength where not kinematic, "no finish" where left out."""
     name = schedule if strength == STRENGTHS[0] else f"{schedule} {strength}"
+    if finish == "unsettled":
+        return f"{name} unsettled"
     return name if schedule == "none" or strength == "rigid" or finish != "none" else f"{name} no finish"
 METRICS = ["penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "skate_ratio", "float_mm",
            "ground_penetrate_mm", "skate_mm", "float_unsupported_mm", "skate_load_relative", "bone_length_std_max_mm"]
@@ -94,8 +98,9 @@ def main() -> None:
         clips = []
         for seed in range(args.seeds):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
             clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, batch_size=8,
-                                    projection=None if schedule == "none" else Projection(schedule, params,
-                                                                                          finish=finish))
+                                    projection=None if schedule == "none" else Projection(
+                                        schedule, params, finish="rigid" if finish == "unsettled" else finish,
+                                        finish_settles=finish != "unsettled"))
         seconds = time.perf_counter() - began
         audits = [audit_clip(c).metrics for c in clips]
         row = {k: float(np.mean([a[k] for a in audits])) for k in METRICS}

@@ -509,6 +509,12 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ParameterError, match="finish_damping must be a finite number above 0"):
             Projection("end2", finish_damping=bad)
+    # the finish settles the audit's quiet stances; a capture's rigid projection does not by default
+    assert Projection().finish_params.rigid.settle_quiet_stances is projection_module.FINISH_SETTLES is True
+    assert ProjectionParams().rigid.settle_quiet_stances is False
+    assert Projection("end2", finish_settles=False).finish_params.rigid.settle_quiet_stances is False
+    with pytest.raises(ParameterError, match="finish_settles must be True or False"):
+        Projection("end2", finish_settles="yes")
     assert run(Projection("end2"), k=1)[0][0, 0, 0, 0] == 1.0 and calls == [("kinematic", 0.0, (True, False))]
     run(Projection("end2", finish="none"), k=0)
     assert [c[0] for c in calls] == ["kinematic"]
@@ -536,6 +542,7 @@ def test_default_projected_samples_keep_one_set_of_bone_lengths():
     assert finished.meta["projection"]["finish_smoothing_s"] == pytest.approx(0.05)  # recorded, reproducible
     assert finished.meta["projection"]["finish_root_accel_mps2"] == 20.0
     assert finished.meta["projection"]["finish_damping"] == 0.3
+    assert finished.meta["projection"]["finish_settles"] is True
     assert [s.get("finish", False) for s in finished.meta["projection"]["steps"]] == [False, False, True]
     unfinished = sampler.sample(prompt, frames=40, seed=7, steps=6, projection=Projection("end2", finish="none"))[0]
     assert "finish_smoothing_s" not in unfinished.meta["projection"]

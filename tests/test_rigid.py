@@ -500,3 +500,98 @@ def test_a_bounded_root_still_stops_at_a_held_person(monkeypatch):
         free = measure(project(pair, FPS, RIGID, movable=(False, True)).joints, FPS).metrics["penetration_max_m"]
         assert depth <= free
     assert loosened["n"] > 0
+
+
+def _toe_up_and_drifting(frames=60, drift_per_frame=0.003):
+    """A person standing still whose left foot drifts forward (0.09 m/s at 3 mm a frame) with
+    its toe held 4 cm up, the heel down: the audit sees the foot bear the person in a quiet stance
+    (and flags it sliding), but the toe is too high for a contact, so no pin holds it."""
+    clip = _standing(frames).copy()
+    clip[:, 10, 1] += 0.04
+    drag = np.arange(frames)[:, None] * np.array([0.0, 0.0, drift_per_frame])
+    clip[:, [7, 10]] += drag[:, None]
+    clip[:, 4] += drag / 2
+    return clip[None]
+
+
+def test_quiet_stances_are_the_ones_the_slide_flag_weighs():
+    from intergen_phys.physics.metrics import quiet_stances
+
+    clip = _toe_up_and_drifting()
+    quiet = quiet_stances(clip, FPS)
+    assert quiet.shape == (1, 60, 2) and quiet.all()  # both feet bear the still person throughout
+    walker = walk(90)[None].astype(np.float64)  # the body passes over a walker's feet: no quiet stance
+    assert not quiet_stances(walker, FPS).any()
+
+
+def test_a_quiet_stance_no_contact_pinned_is_settled_on_the_floor():
+    """``settle_quiet_stances``: the stance the audit sees sliding is solved again held on the
+    floor, and its slide (m/s of drift) falls under the real-capture threshold; without it the
+    foot drifts with the clip, over the threshold."""
+    from intergen_phys.physics.metrics import shipped_thresholds
+
+    threshold = shipped_thresholds()["stance_drift_mps"]
+    clip = _toe_up_and_drifting()
+    assert measure(clip, FPS).metrics["stance_drift_mps"] > threshold
+    drifting = project(clip, FPS, RIGID).joints
+    assert measure(drifting, FPS).metrics["stance_drift_mps"] > threshold
+    settle = replace(RIGID, rigid=replace(RIGID.rigid, settle_quiet_stances=True))
+    settled = project(clip, FPS, settle).joints
+    metrics = measure(settled, FPS)
+    assert metrics.metrics["stance_drift_mps"] < 0.1 * threshold and "slide" not in metrics.flags
+    assert np.abs(settled[0, -1, 10, [0, 2]] - settled[0, 0, 10, [0, 2]]).max() < 0.01  # measured 0.4 mm
+    assert settled[0, :, 10, 1].max() < 0.02  # on the floor (the toe joint over its capsule's radius)
+    assert np.abs(settled[0, :, 0] - clip[0, :, 0]).max() < 0.02  # the body stays where it was
+    assert bone_lengths(settled).std(axis=1).max() < 1e-9
+
+
+def test_a_resumed_solve_is_the_full_solve():
+    """``solve(..., resume=earlier)`` takes the earlier solve's frames up to the first one whose
+    contacts or hold heights differ and goes on from its state there: the same joints, pins and
+    configuration as solving from the first frame, to the bit (with the finish's root bound: its
+    box starts from the frame before)."""
+    from intergen_phys.physics.retarget import scene_for
+    from intergen_phys.physics.rigid import RigidParams, solve
+
+    clip = np.concatenate([_toe_up_and_drifting(45), walk(45)[None].astype(np.float64) + [0.0, 0.0, 1.5]])
+    clip[1, 20:] += [0.3, 0.0, 0.0]  # the walker jumps sideways where the solve resumes: the box binds
+    scene = scene_for(clip)
+    params = RigidParams(max_root_accel_mps2=20.0, smoothing_s=0.05)
+    contact = np.zeros((2, 45, 2), dtype=bool)
+    contact[1, :, 0] = clip[1, :, 10, 1] < 0.03
+    first = solve(scene, clip, FPS, contact, (True, True), params)
+    more = contact.copy()
+    more[0, 20:, 0] = True
+    floor = more & ~contact
+    full = solve(scene, clip, FPS, more, (True, True), params, on_floor=floor)
+    resumed = solve(scene, clip, FPS, more, (True, True), params, on_floor=floor, resume=first)
+    assert np.array_equal(resumed.qpos, full.qpos) and np.array_equal(resumed.joints, full.joints)
+    assert np.array_equal(resumed.planted, full.planted) and np.array_equal(resumed.relaxed, full.relaxed)
+    assert np.array_equal(resumed.qpos[:20], first.qpos[:20]) and not np.array_equal(resumed.qpos, first.qpos)
+    same = solve(scene, clip, FPS, contact, (True, True), params, resume=first)
+    assert np.array_equal(same.qpos, first.qpos)
+
+
+def test_a_settled_solve_that_walks_into_the_partner_is_not_kept(monkeypatch):
+    """The settling pass keeps its second solve only where the persons penetrate each other no
+    deeper than in the first solve (or the tolerance): a held foot changes the path after it."""
+    from intergen_phys.physics import project as project_module
+    from intergen_phys.physics.project import _settled_apart
+    from intergen_phys.physics.retarget import scene_for
+
+    clip = _toe_up_and_drifting()
+    settle = replace(RIGID, rigid=replace(RIGID.rigid, settle_quiet_stances=True))
+    refused = []
+    monkeypatch.setattr(project_module, "_settled_apart", lambda *args: refused.append(args) and False)
+    kept_first = project(clip, FPS, settle).joints
+    assert len(refused) == 1 and np.array_equal(kept_first, project(clip, FPS, RIGID).joints)
+    monkeypatch.undo()
+
+    apart, inside, touching = _pair_at(0.02), _pair_at(-0.03), _pair_at(-0.004)
+    scene = scene_for(apart)
+    assert not _settled_apart(inside, apart, scene, 0.005)  # 3 cm deep where the first was apart
+    assert _settled_apart(apart, inside, scene, 0.005)
+    assert _settled_apart(touching, apart, scene, 0.005)  # within the tolerance
+    assert not _settled_apart(touching, apart, scene, 0.001)
+    assert _settled_apart(inside, inside, scene, 0.005)  # no deeper than the first
+    assert _settled_apart(inside[:1], apart[:1], scene_for(apart[:1]), 0.005)  # one person: nothing to part

@@ -434,6 +434,24 @@ def _worst_foot(stances: list[dict]) -> tuple[float, float]:
                  for name in ("slip_mps", "relative"))
 
 
+def quiet_stances(joints: np.ndarray, fps: float, params: MetricParams | None = None) -> np.ndarray:
+    """Where the audit sees a foot bear the person in a quiet stance ``(P, T, 2)`` (bool): the
+    stances that :func:`measure`'s ``slide`` judgement weighs (:func:`.ground.stances` the body
+    passes over slower than ``quiet_passing_mps``), found as :func:`measure` finds them, on
+    ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps``."""
+    params = MetricParams() if params is None else params
+    joints = check_joints(joints)
+    scene = scene_for(joints, margin=params.contact_distance_m)
+    poses = run_poses(scene, retarget(scene, joints))
+    lowest = ground.lowest_points(scene, poses)
+    found = ground.stances(scene, poses, to_zup(joints[:, :, 0])[..., :2], lowest, fps, params.ground)
+    quiet = np.zeros((*joints.shape[:2], 2), dtype=bool)
+    for st in found.stances:
+        if st["passing_mps"] < params.ground.quiet_passing_mps:
+            quiet[st["person"], st["start"]:st["start"] + st["frames"], st["foot"]] = True
+    return quiet
+
+
 def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,
             params: MetricParams | None = None, source: str | None = None) -> ClipMetrics:
     """All metrics of a clip given as joints ``(P, T, 22, 3)`` (m, Y-up) at ``fps``."""

@@ -50,7 +50,10 @@
   and the labels), no floor or person-person penetration beyond the tolerances (collision
   avoidance limits; touching allowed), bounded joint speeds, a held person frozen. The
   output is the scene's rigid bodies: one set of bone lengths per person (the clip's medians,
-  or ``rest_lengths``).
+  or ``rest_lengths``). With ``RigidParams.settle_quiet_stances`` (the sampling finish's) the
+  audit's quiet stances in the solved clip (:func:`.metrics.quiet_stances`) that no contact
+  pinned are solved again, held on the floor: what the ``slide`` flag judges is a foot the body
+  stands on, whatever the clip's toe height or noise said.
 
 Deterministic: no randomness anywhere; time is bounded by ``iterations``.
 """
@@ -67,7 +70,7 @@ from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.skeleton import ANKLES, FPS, HIPS, KNEES, TOES, bone_lengths, check_joints
 from intergen_phys.physics.frame import to_yup
 from intergen_phys.physics.ground import lowest_points
-from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration
+from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration, quiet_stances
 from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.rigid import RigidParams
@@ -450,6 +453,20 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         if contacts is not None:
             contact |= np.asarray(contacts, dtype=bool)
         solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference)
+        if params.rigid.settle_quiet_stances:
+            # The audit judges a foot by where the solved body stands on it: a quiet stance it
+            # sees that the contacts missed (a toe the clip holds a few cm up, or moves by its
+            # noise, so no pin held it) is solved again, its missed frames held on the floor. The
+            # solve is causal: the second one takes the first's frames up to the first change.
+            missed = quiet_stances(solved.joints, fps) & ~contact & np.asarray(movable, dtype=bool)[:, None, None]
+            if missed.any():
+                settled = rigid_solve(scene, joints, fps, contact | missed, movable, params.rigid,
+                                      speed_reference=speed_reference, on_floor=missed, resume=solved)
+                # A held foot changes the path after it, and the collision rows look only
+                # ``collision_detection_m`` ahead: where the new path walks a leg into the partner
+                # (one of 64 sampled predictions, 8 cm), the first solve stands.
+                if _settled_apart(settled.joints, solved.joints, scene, params.rigid.penetration_tolerance_m):
+                    solved = settled
         out, relaxed_frames = solved.joints, int(solved.relaxed.sum())
     elif params.strength == "simulation":
         out = _kinematic(joints, fps, params, scene, contacts, movable, separate=False, iterations=1)
@@ -497,6 +514,16 @@ def _kinematic(joints: np.ndarray, fps: float, params: ProjectionParams, scene: 
         if separate and params.fix_penetration and joints.shape[0] == 2:
             out = _separate(out, params, scene, movable)
     return out
+
+
+def _settled_apart(settled: np.ndarray, first: np.ndarray, scene: Scene, tolerance_m: float) -> bool:
+    """Whether the persons of ``settled`` ``(P, T, 22, 3)`` (m, Y-up) penetrate each other no
+    deeper than those of ``first`` or ``tolerance_m`` (m), their deepest contact on ``scene``."""
+    if settled.shape[0] < 2:
+        return True
+    frames = settled.shape[1]
+    deepest = [_deepest_between(scene, _evaluate(j, scene), frames)[0].max() for j in (settled, first)]
+    return bool(deepest[0] <= max(deepest[1], tolerance_m))
 
 
 def _diagnose(joints: np.ndarray, scene: Scene) -> dict:

@@ -45,12 +45,20 @@ The helper joints at the branching bodies (pelvis, spine3) are held at one rotat
 (:func:`rest_attach`, the clip's median child directions), so the trunk capsules are where the
 audit puts them when it retargets the solved joints: the solve collides the bodies the audit sees.
 
-Deterministic: the QP is solved to the same answer from the same warm start.
+A held toe stays at the clip's own toe height (not below the floor), or on the floor where the
+caller says (``solve``'s ``on_floor``: :func:`.project.project`'s settling of the quiet stances
+the audit sees in a first solve, ``settle_quiet_stances``).
+
+Deterministic: the QP is solved to the same answer from the same warm start; and causal (a
+frame depends on the frames before it only), so a second solve of the same clip with more
+contacts may take the first one up where they begin (``solve``'s ``resume``), to the bit the
+same as solving from the first frame.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import copy
+from dataclasses import dataclass, field
 
 import daqp
 import mink
@@ -122,6 +130,12 @@ class RigidParams:
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
     stepping: Stepping = Stepping()  # a planted foot the clip's toe outruns steps (:class:`.pins.Stepping`)
+    # Solve again where the audit, judging the solved clip, sees a foot bear the person in a quiet
+    # stance that no contact pinned (``metrics.quiet_stances``: a toe the clip holds a few cm up,
+    # or moves by its noise), those frames held on the floor (``project.project``; the second
+    # solve resumes the first at the first frame that changes). On the 64 default samples' last
+    # predictions the finish's slide flags fell 9 -> 1 (README, "The finish settles ...").
+    settle_quiet_stances: bool = False
     # A foot joint (ankle, toe) moves no faster than the clip moves its person's fastest foot
     # joint (or a reference clip does: ``solve``'s ``speed_reference``), at least
     # ``min_foot_speed_mps`` (a step needs that; not with a reference) and at most ``max_foot_speed_mps``
@@ -383,6 +397,11 @@ class RigidResult:
     planted: np.ndarray  # (P, T, 2) the toe pins used
     qpos: np.ndarray  # (T, nq)
     relaxed: np.ndarray  # (T,) frames solved without the collision limits (theirs had no solution)
+    # What a later solve of the same clip needs to take this one up at a frame (``solve``'s
+    # ``resume``): the contacts and toe hold heights it used, the pins' state at each frame's start.
+    contact: np.ndarray | None = field(default=None, repr=False)  # (P, T, 2), gaps closed
+    hold_height: np.ndarray | None = field(default=None, repr=False)  # (P, T, 2), m
+    pins: list | None = field(default=None, repr=False)  # (T,) FootPins
 
 
 def foot_speed_cap_mps(person_joints: np.ndarray, fps: float, params: RigidParams, floor: bool = True) -> float:
@@ -526,7 +545,8 @@ def rest_attach(scene: Scene, person_joints: np.ndarray, person: int) -> dict[in
 
 
 def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
-          params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None) -> RigidResult:
+          params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None,
+          on_floor: np.ndarray | None = None, resume: RigidResult | None = None) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
     ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring).
     A frame whose QP has no solution (a body pushed out of another faster than its joint speeds
@@ -535,13 +555,20 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     ``speed_reference`` ``(P, T, 22, 3)``: the clip whose fastest feet bound the solved feet'
     speed (:func:`foot_speed_cap_mps`), each person's exactly (the sampling finish passes the
     sample as it would have been without projection: its feet must not pop beyond it); by
-    default ``joints`` themselves, with ``min_foot_speed_mps`` as the least bound (a step needs it)."""
+    default ``joints`` themselves, with ``min_foot_speed_mps`` as the least bound (a step needs it).
+    ``on_floor`` ``(P, T, 2)``: contacts whose toe is held on the floor (height 0) instead of at
+    the clip's height: stances the audit sees bearing the person (:func:`project`'s settling pass).
+    ``resume``: an earlier solve of the same clip with the same parameters, whose frames before
+    the first one where the contacts or hold heights differ are taken as they are (the solve is
+    causal: those frames would come out the same), and the solve goes on from there."""
     persons, frames = joints.shape[:2]
     floor = speed_reference is None
     speed_reference = joints if speed_reference is None else speed_reference
     # A held toe stays at the clip's own toe height: smoothing lifts a planted toe toward its
     # swings (on 32 sampled predictions, float flags 0 -> 4 of 32 where the smoothed height was held).
-    toe_height = to_zup(joints[:, :, list(TOES)])[..., 2]  # (P, T, 2)
+    toe_height = np.maximum(to_zup(joints[:, :, list(TOES)])[..., 2], 0.0)  # (P, T, 2)
+    if on_floor is not None:
+        toe_height = np.where(on_floor, 0.0, toe_height)
     joints = smoothed(joints, fps, params.smoothing_s, movable)
     model = scene.model
     target_q = retarget(scene, joints)
@@ -559,9 +586,14 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     contact = fill_gaps(contact, params.contact_gap_frames)
     pinning = FootPins(persons, params.catch_up_mps, fps, stepping=params.stepping)
     planted = np.zeros((persons, frames, 2), dtype=bool)
+    pin_states: list = []
 
     configuration = mink.Configuration(model)
     configuration.update(target_q[0])
+    start = 0
+    if resume is not None:
+        differs = ((contact != resume.contact) | (toe_height != resume.hold_height)).any(axis=(0, 2))
+        start = int(differs.argmax()) if differs.any() else frames
     # One task: every SMPL joint body of each person (tracking), then each toe again (the pins).
     toe_bodies = [scene.joint_body[p, toe] for p in range(persons) for toe in TOES]
     bodies = np.concatenate([scene.joint_body[:persons].ravel(), toe_bodies])
@@ -614,12 +646,23 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     dt = 1.0 / (fps * params.iterations_per_frame)
     out_q = np.empty_like(target_q)
     relaxed = np.zeros(frames, dtype=bool)
-    for t in range(frames):
+    if start:  # take the earlier solve's frames up to ``start`` and its state there
+        out_q[:start], relaxed[:start], planted[:, :start] = resume.qpos[:start], resume.relaxed[:start], \
+            resume.planted[:, :start]
+        pin_states = list(resume.pins[:start])
+        if start < frames:
+            pinning = copy.deepcopy(resume.pins[start])
+            # the roots' previous frame start (the acceleration box), then this frame's start
+            configuration.update(out_q[start - 2] if start >= 2 else target_q[0])
+            root_limit.start = root_limit._roots(configuration)
+            configuration.update(out_q[start - 1])
+    for t in range(start, frames):
+        pin_states.append(copy.deepcopy(pinning))
         positions.targets[:persons * NUM_JOINTS] = targets[:, t].reshape(-1, 3)
         for p in range(persons):
             clip_toes = targets[p, t, list(TOES)]
             # held over the floor where the solved toe is, at the clip's height
-            hold_at = np.array([[*configuration.data.xpos[scene.joint_body[p, toe]][:2], max(toe_height[p, t, k], 0.0)]
+            hold_at = np.array([[*configuration.data.xpos[scene.joint_body[p, toe]][:2], toe_height[p, t, k]]
                                 for k, toe in enumerate(TOES)])
             in_contact = contact[p, t] & movable[p]
             for side, pin in enumerate(pinning.frame(p, in_contact, clip_toes, hold_at)):
@@ -671,4 +714,4 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                 break
         out_q[t] = configuration.q
     out = joints_from_bodies(scene, _body_poses(scene, out_q)[0])
-    return RigidResult(out, planted, out_q, relaxed)
+    return RigidResult(out, planted, out_q, relaxed, contact, toe_height, pin_states)

@@ -22,8 +22,10 @@ smoothed over time (``Projection.finish_smoothing_s``, default :data:`FINISH_SMO
 (``finish_root_accel_mps2``, :data:`FINISH_ROOT_ACCEL_MPS2`; ``RigidParams.max_root_accel_mps2``):
 the network's prediction shakes and jumps from frame to frame where no body does. It also
 damps its solve more than a capture's projection (``finish_damping``, :data:`FINISH_DAMPING`;
-``RigidParams.damping``), and bounds its feet by the sample as it would have been without
-projection (the loop runs that chain beside it: :mod:`.loop`).
+``RigidParams.damping``), solves again where the audit sees a foot stand quietly that no contact
+pinned (``finish_settles``, :data:`FINISH_SETTLES`; ``RigidParams.settle_quiet_stances``), and
+bounds its feet by the sample as it would have been without projection (the loop runs that
+chain beside it: :mod:`.loop`).
 """
 
 from __future__ import annotations
@@ -58,6 +60,11 @@ FINISH_ROOT_ACCEL_MPS2 = 20.0
 #: predictions the finish at 0.1 put 4 samples on the hover flag against 1 at 0.3, 3 on float
 #: against 2, and Phys-Err 15.6 against 15.2 mm: a network's prediction is tracked less closely.
 FINISH_DAMPING = 0.3
+#: Whether the finish solves again where the audit sees a quiet stance that no contact pinned
+#: (``RigidParams.settle_quiet_stances``): on the 64 default samples' last predictions the slide
+#: flags fell 9 -> 1 (a network's toe held a few cm up or moved by its noise is released by the
+#: pins, and the foot drifts under a standing body; see the README).
+FINISH_SETTLES = True
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,7 @@ class Projection:
     finish_smoothing_s: float = FINISH_SMOOTHING_S
     finish_root_accel_mps2: float = FINISH_ROOT_ACCEL_MPS2
     finish_damping: float = FINISH_DAMPING
+    finish_settles: bool = FINISH_SETTLES
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
@@ -83,6 +91,8 @@ class Projection:
                                  f"got {self.finish_root_accel_mps2!r}")
         if not (np.isfinite(self.finish_damping) and self.finish_damping > 0):
             raise ParameterError("finish_damping", f"must be a finite number above 0, got {self.finish_damping!r}")
+        if not isinstance(self.finish_settles, bool):
+            raise ParameterError("finish_settles", f"must be True or False, got {self.finish_settles!r}")
 
     @property
     def finishes_rigid(self) -> bool:
@@ -93,16 +103,17 @@ class Projection:
     def finish_params(self) -> ProjectionParams:
         """The finish's parameters: this projection's, at the rigid strength, tracking the step's
         joints smoothed over ``finish_smoothing_s`` seconds, its roots' acceleration within
-        ``finish_root_accel_mps2``, damped by ``finish_damping``."""
+        ``finish_root_accel_mps2``, damped by ``finish_damping``, settling the audit's quiet
+        stances where ``finish_settles``."""
         return replace(self.params, strength="rigid", rigid=replace(
             self.params.rigid, smoothing_s=self.finish_smoothing_s, max_root_accel_mps2=self.finish_root_accel_mps2,
-            damping=self.finish_damping))
+            damping=self.finish_damping, settle_quiet_stances=self.finish_settles))
 
     @property
-    def finish_settings(self) -> dict[str, float]:
+    def finish_settings(self) -> dict[str, float | bool]:
         """What ``meta.projection`` records of the finish's own settings."""
         return {"finish_smoothing_s": self.finish_smoothing_s, "finish_root_accel_mps2": self.finish_root_accel_mps2,
-                "finish_damping": self.finish_damping}
+                "finish_damping": self.finish_damping, "finish_settles": self.finish_settles}
 
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""
