@@ -595,3 +595,24 @@ def test_a_settled_solve_that_walks_into_the_partner_is_not_kept(monkeypatch):
     assert not _settled_apart(touching, apart, scene, 0.001)
     assert _settled_apart(inside, inside, scene, 0.005)  # no deeper than the first
     assert _settled_apart(inside[:1], apart[:1], scene_for(apart[:1]), 0.005)  # one person: nothing to part
+
+
+def test_the_project_command_settles_quiet_stances_on_request(tmp_path, capsys):
+    from intergen_phys.cli import EXIT_BAD_INPUT, main
+    from intergen_phys.formats.clip import Clip, load_clip
+    from intergen_phys.physics.metrics import shipped_thresholds
+
+    threshold = shipped_thresholds()["stance_drift_mps"]
+    Clip(joints=_toe_up_and_drifting().astype(np.float32), fps=FPS, text="stands").save(tmp_path / "stand.npz")
+    out = tmp_path / "out"
+    assert main(["project", str(tmp_path / "stand.npz"), "--out", str(out), "--settle", "--strength", "kinematic"]) \
+        == EXIT_BAD_INPUT
+    assert "--settle: only the rigid strength" in capsys.readouterr().err and not out.exists()
+    assert main(["project", str(tmp_path / "stand.npz"), "--out", str(out)]) == 0
+    plain = load_clip(out / "stand.npz")
+    assert measure(plain.joints.astype(np.float64), FPS).metrics["stance_drift_mps"] > threshold
+    assert "settle_quiet_stances" not in plain.meta["projection"]
+    assert main(["project", str(tmp_path / "stand.npz"), "--out", str(out), "--settle", "--force"]) == 0
+    settled = load_clip(out / "stand.npz")
+    assert measure(settled.joints.astype(np.float64), FPS).metrics["stance_drift_mps"] < 0.1 * threshold
+    assert settled.meta["projection"]["settle_quiet_stances"] is True

@@ -39,6 +39,10 @@ def register(sub) -> None:
     p.add_argument("--rest", metavar="CLIP",
                    help="a clip of the same persons whose median bone lengths size the rigid bodies (default: "
                         "each input's own medians; rigid strength only)")
+    p.add_argument("--settle", action="store_true",
+                   help="solve again where the audit sees a foot bear a standing person that no contact "
+                        "pinned, held on the floor (as the sampling finish does: a generated clip's toe held a "
+                        "few cm up or shaking; rigid strength only)")
     p.add_argument("--no-labels", action="store_true",
                    help="ignore the clips' foot-contact labels (features); plant feet from geometry alone")
     p.add_argument("--workers", type=int, default=1,
@@ -71,8 +75,9 @@ def _project_item(job: tuple) -> tuple[str, dict | None, str | None]:
     projected clip's fields or the reason it is a bad item. A job of its own, so that the
     clips of a folder can be projected side by side."""
     from intergen_phys.physics.project import ProjectionParams, project
+    from intergen_phys.physics.rigid import RigidParams
 
-    item, strength, hold, rest, use_labels = job
+    item, strength, hold, rest, use_labels, settle = job
     try:
         clip = item.load()
         persons = clip.joints.shape[0]
@@ -83,12 +88,14 @@ def _project_item(job: tuple) -> tuple[str, dict | None, str | None]:
         movable = tuple(p + 1 != hold for p in range(persons))
         if not any(movable):
             raise IntergenPhysError("--hold leaves nobody to move in a one-person clip")
-        result = project(clip.joints.astype(np.float64), clip.fps, ProjectionParams(strength=strength),
+        params = ProjectionParams(strength=strength, rigid=RigidParams(settle_quiet_stances=settle))
+        result = project(clip.joints.astype(np.float64), clip.fps, params,
                          contacts=_contacts(clip, use_labels), movable=movable, rest_lengths=rest)
     except IntergenPhysError as err:
         return item.name, None, str(err)
     meta = {**clip.meta, "projection": {"strength": strength, "source": list(item.paths),
-                                        **({"held_person": hold} if hold else {}), **result.diagnostics}}
+                                        **({"held_person": hold} if hold else {}),
+                                        **({"settle_quiet_stances": True} if settle else {}), **result.diagnostics}}
     return item.name, {"joints": result.joints.astype(np.float32), "fps": clip.fps, "text": clip.text,
                        "meta": meta}, None
 
@@ -103,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise IntergenPhysError(f"--workers must be >= 1, got {args.workers}")
+    if args.settle and args.strength != "rigid":
+        raise IntergenPhysError(f"--settle: only the rigid strength settles stances, not --strength {args.strength}")
     workers = at_most_usable_cores(args.workers, "--workers")
     out = check_output_folder(args.out)
     items, bad = collect_items(args.inputs)
@@ -113,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     targets = {item.name: out / f"{item.name}.npz" for item in items}
     refuse_existing(targets.values(), args.force)
     rest = _rest_lengths(args.rest, args.strength)
-    jobs = [(item, args.strength, args.hold, rest, not args.no_labels) for item in items]
+    jobs = [(item, args.strength, args.hold, rest, not args.no_labels, args.settle) for item in items]
     done = 0
     if workers > 1 and len(jobs) > 1:  # each clip whole in one worker, written here as it finishes
         results = backends.pool_results(_project_item, jobs, workers, lambda job: job[0].name)
