@@ -570,6 +570,9 @@ def test_a_resumed_solve_is_the_full_solve():
     assert np.array_equal(resumed.qpos[:20], first.qpos[:20]) and not np.array_equal(resumed.qpos, first.qpos)
     same = solve(scene, clip, FPS, contact, (True, True), params, resume=first)
     assert np.array_equal(same.qpos, first.qpos)
+    shorter = solve(scene, clip[:, :30], FPS, contact[:, :30], (True, True), params)
+    with pytest.raises(IntergenPhysError, match="resume: not a solve of this clip"):
+        solve(scene, clip, FPS, contact, (True, True), params, resume=shorter)
 
 
 def test_a_settled_solve_that_walks_into_the_partner_is_not_kept(monkeypatch):

@@ -68,6 +68,7 @@ from mink.limits.collision_avoidance_limit import compute_contact_normal_jacobia
 from mink.limits.limit import Constraint
 from scipy.ndimage import gaussian_filter1d
 
+from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.rotations import inverse_kinematics, kabsch, matrix_to_quaternion, minimal_rotation
 from intergen_phys.motion.skeleton import (
     ANKLES,
@@ -592,6 +593,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     configuration.update(target_q[0])
     start = 0
     if resume is not None:
+        if resume.contact is None or resume.contact.shape != contact.shape or resume.qpos.shape != target_q.shape:
+            raise IntergenPhysError(f"resume: not a solve of this clip ({persons} person(s), {frames} frames)")
         differs = ((contact != resume.contact) | (toe_height != resume.hold_height)).any(axis=(0, 2))
         start = int(differs.argmax()) if differs.any() else frames
     # One task: every SMPL joint body of each person (tracking), then each toe again (the pins).
