@@ -510,9 +510,9 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
         with pytest.raises(ParameterError, match="finish_damping must be a finite number above 0"):
             Projection("end2", finish_damping=bad)
     # the finish settles the audit's quiet stances; a capture's rigid projection does not by default
-    assert Projection().finish_params.rigid.settle_quiet_stances is projection_module.FINISH_SETTLES is True
-    assert ProjectionParams().rigid.settle_quiet_stances is False
-    assert Projection("end2", finish_settles=False).finish_params.rigid.settle_quiet_stances is False
+    assert Projection().finish_params.rigid.settle_sliding_stances is projection_module.FINISH_SETTLES is True
+    assert ProjectionParams().rigid.settle_sliding_stances is False
+    assert Projection("end2", finish_settles=False).finish_params.rigid.settle_sliding_stances is False
     with pytest.raises(ParameterError, match="finish_settles must be True or False"):
         Projection("end2", finish_settles="yes")
     assert run(Projection("end2"), k=1)[0][0, 0, 0, 0] == 1.0 and calls == [("kinematic", 0.0, (True, False))]

@@ -514,19 +514,20 @@ def _toe_up_and_drifting(frames=60, drift_per_frame=0.003):
     return clip[None]
 
 
-def test_quiet_stances_are_the_ones_the_slide_flag_weighs():
-    from intergen_phys.physics.metrics import quiet_stances
+def test_sliding_stances_are_the_quiet_stances_of_the_feet_the_slide_flag_flags():
+    from intergen_phys.physics.metrics import sliding_stances
 
     clip = _toe_up_and_drifting()
-    quiet = quiet_stances(clip, FPS)
-    assert quiet.shape == (1, 60, 2) and quiet.all()  # both feet bear the still person throughout
-    walker = walk(90)[None].astype(np.float64)  # the body passes over a walker's feet: no quiet stance
-    assert not quiet_stances(walker, FPS).any()
+    sliding = sliding_stances(clip, FPS)
+    assert sliding.shape == (1, 60, 2) and sliding[0, :, 0].all()  # the drifting left foot throughout
+    assert not sliding[0, :, 1].any()  # the right foot stands still under the still person
+    assert not sliding_stances(_toe_up_and_drifting(drift_per_frame=0.002), FPS).any()  # 6 cm/s: under the flag
+    assert not sliding_stances(walk(90)[None].astype(np.float64), FPS).any()  # a walker's stances are not quiet
 
 
-def test_a_quiet_stance_no_contact_pinned_is_settled_on_the_floor():
-    """``settle_quiet_stances``: the stance the audit sees sliding is solved again held on the
-    floor, and its slide (m/s of drift) falls under the real-capture threshold; without it the
+def test_a_sliding_stance_no_contact_pinned_is_settled():
+    """``settle_sliding_stances``: the stance the audit sees sliding is solved again held where the
+    person's planted toes are, and its slide (m/s of drift) falls under the real-capture threshold; without it the
     foot drifts with the clip, over the threshold."""
     from intergen_phys.physics.metrics import shipped_thresholds
 
@@ -535,7 +536,7 @@ def test_a_quiet_stance_no_contact_pinned_is_settled_on_the_floor():
     assert measure(clip, FPS).metrics["stance_drift_mps"] > threshold
     drifting = project(clip, FPS, RIGID).joints
     assert measure(drifting, FPS).metrics["stance_drift_mps"] > threshold
-    settle = replace(RIGID, rigid=replace(RIGID.rigid, settle_quiet_stances=True))
+    settle = replace(RIGID, rigid=replace(RIGID.rigid, settle_sliding_stances=True))
     settled = project(clip, FPS, settle).joints
     metrics = measure(settled, FPS)
     assert metrics.metrics["stance_drift_mps"] < 0.1 * threshold and "slide" not in metrics.flags
@@ -543,6 +544,9 @@ def test_a_quiet_stance_no_contact_pinned_is_settled_on_the_floor():
     assert settled[0, :, 10, 1].max() < 0.02  # on the floor (the toe joint over its capsule's radius)
     assert np.abs(settled[0, :, 0] - clip[0, :, 0]).max() < 0.02  # the body stays where it was
     assert bone_lengths(settled).std(axis=1).max() < 1e-9
+    # held at the person's planted toe height, not at y = 0: a clip standing 2 cm up keeps its floor
+    lifted = project(clip + np.array([0.0, 0.02, 0.0]), FPS, settle).joints
+    assert lifted[0, :, 10, 1].min() > lifted[0, :, 11, 1].mean() > 0.018  # measured 2.8 and 2.1 cm
 
 
 def test_a_resumed_solve_is_the_full_solve():
@@ -562,9 +566,9 @@ def test_a_resumed_solve_is_the_full_solve():
     first = solve(scene, clip, FPS, contact, (True, True), params)
     more = contact.copy()
     more[0, 20:, 0] = True
-    floor = more & ~contact
-    full = solve(scene, clip, FPS, more, (True, True), params, on_floor=floor)
-    resumed = solve(scene, clip, FPS, more, (True, True), params, on_floor=floor, resume=first)
+    floor = np.where(more & ~contact, 0.0, np.nan)  # the added contacts held on the floor
+    full = solve(scene, clip, FPS, more, (True, True), params, hold_height=floor)
+    resumed = solve(scene, clip, FPS, more, (True, True), params, hold_height=floor, resume=first)
     assert np.array_equal(resumed.qpos, full.qpos) and np.array_equal(resumed.joints, full.joints)
     assert np.array_equal(resumed.planted, full.planted) and np.array_equal(resumed.relaxed, full.relaxed)
     assert np.array_equal(resumed.qpos[:20], first.qpos[:20]) and not np.array_equal(resumed.qpos, first.qpos)
@@ -583,7 +587,7 @@ def test_a_settled_solve_that_walks_into_the_partner_is_not_kept(monkeypatch):
     from intergen_phys.physics.retarget import scene_for
 
     clip = _toe_up_and_drifting()
-    settle = replace(RIGID, rigid=replace(RIGID.rigid, settle_quiet_stances=True))
+    settle = replace(RIGID, rigid=replace(RIGID.rigid, settle_sliding_stances=True))
     refused = []
     monkeypatch.setattr(project_module, "_settled_apart", lambda *args: refused.append(args) and False)
     kept_first = project(clip, FPS, settle).joints
@@ -600,7 +604,7 @@ def test_a_settled_solve_that_walks_into_the_partner_is_not_kept(monkeypatch):
     assert _settled_apart(inside[:1], apart[:1], scene_for(apart[:1]), 0.005)  # one person: nothing to part
 
 
-def test_the_project_command_settles_quiet_stances_on_request(tmp_path, capsys):
+def test_the_project_command_settles_sliding_stances_on_request(tmp_path, capsys):
     from intergen_phys.cli import EXIT_BAD_INPUT, main
     from intergen_phys.formats.clip import Clip, load_clip
     from intergen_phys.physics.metrics import shipped_thresholds
@@ -614,8 +618,8 @@ def test_the_project_command_settles_quiet_stances_on_request(tmp_path, capsys):
     assert main(["project", str(tmp_path / "stand.npz"), "--out", str(out)]) == 0
     plain = load_clip(out / "stand.npz")
     assert measure(plain.joints.astype(np.float64), FPS).metrics["stance_drift_mps"] > threshold
-    assert "settle_quiet_stances" not in plain.meta["projection"]
+    assert "settle_sliding_stances" not in plain.meta["projection"]
     assert main(["project", str(tmp_path / "stand.npz"), "--out", str(out), "--settle", "--force"]) == 0
     settled = load_clip(out / "stand.npz")
     assert measure(settled.joints.astype(np.float64), FPS).metrics["stance_drift_mps"] < 0.1 * threshold
-    assert settled.meta["projection"]["settle_quiet_stances"] is True
+    assert settled.meta["projection"]["settle_sliding_stances"] is True

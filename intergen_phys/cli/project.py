@@ -40,9 +40,9 @@ def register(sub) -> None:
                    help="a clip of the same persons whose median bone lengths size the rigid bodies (default: "
                         "each input's own medians; rigid strength only)")
     p.add_argument("--settle", action="store_true",
-                   help="solve again where the audit sees a foot bear a standing person that no contact "
-                        "pinned, held on the floor (as the sampling finish does: a generated clip's toe held a "
-                        "few cm up or shaking; rigid strength only)")
+                   help="solve again where the audit sees a foot slide under a standing person, held where "
+                        "the person's planted toes are (as the sampling finish does: a generated clip's toe held "
+                        "a few cm up or shaking; rigid strength only)")
     p.add_argument("--no-labels", action="store_true",
                    help="ignore the clips' foot-contact labels (features); plant feet from geometry alone")
     p.add_argument("--workers", type=int, default=1,
@@ -88,14 +88,14 @@ def _project_item(job: tuple) -> tuple[str, dict | None, str | None]:
         movable = tuple(p + 1 != hold for p in range(persons))
         if not any(movable):
             raise IntergenPhysError("--hold leaves nobody to move in a one-person clip")
-        params = ProjectionParams(strength=strength, rigid=RigidParams(settle_quiet_stances=settle))
+        params = ProjectionParams(strength=strength, rigid=RigidParams(settle_sliding_stances=settle))
         result = project(clip.joints.astype(np.float64), clip.fps, params,
                          contacts=_contacts(clip, use_labels), movable=movable, rest_lengths=rest)
     except IntergenPhysError as err:
         return item.name, None, str(err)
     meta = {**clip.meta, "projection": {"strength": strength, "source": list(item.paths),
                                         **({"held_person": hold} if hold else {}),
-                                        **({"settle_quiet_stances": True} if settle else {}), **result.diagnostics}}
+                                        **({"settle_sliding_stances": True} if settle else {}), **result.diagnostics}}
     return item.name, {"joints": result.joints.astype(np.float32), "fps": clip.fps, "text": clip.text,
                        "meta": meta}, None
 

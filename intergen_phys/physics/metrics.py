@@ -434,22 +434,25 @@ def _worst_foot(stances: list[dict]) -> tuple[float, float]:
                  for name in ("slip_mps", "relative"))
 
 
-def quiet_stances(joints: np.ndarray, fps: float, params: MetricParams | None = None) -> np.ndarray:
-    """Where the audit sees a foot bear the person in a quiet stance ``(P, T, 2)`` (bool): the
-    stances that :func:`measure`'s ``slide`` judgement weighs (:func:`.ground.stances` the body
-    passes over slower than ``quiet_passing_mps``), found as :func:`measure` finds them, on
-    ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps``."""
+def sliding_stances(joints: np.ndarray, fps: float, params: MetricParams | None = None) -> np.ndarray:
+    """Where the audit sees a foot slide under a standing person ``(P, T, 2)`` (bool): the quiet
+    stances (:func:`.ground.stances` the body passes over slower than ``quiet_passing_mps``) of
+    each foot whose quiet drift (:func:`.ground.quiet_drift`, the ``slide`` flag's
+    ``stance_drift_mps``) is over the shipped real-capture threshold, found as :func:`measure`
+    finds them, on ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps``."""
     params = MetricParams() if params is None else params
     joints = check_joints(joints)
     scene = scene_for(joints, margin=params.contact_distance_m)
     poses = run_poses(scene, retarget(scene, joints))
     lowest = ground.lowest_points(scene, poses)
     found = ground.stances(scene, poses, to_zup(joints[:, :, 0])[..., :2], lowest, fps, params.ground)
-    quiet = np.zeros((*joints.shape[:2], 2), dtype=bool)
+    threshold = shipped_thresholds()["stance_drift_mps"]
+    sliding = {key for key, drift in ground.quiet_drift(found.stances, fps, params.ground).items() if drift > threshold}
+    out = np.zeros((*joints.shape[:2], 2), dtype=bool)
     for st in found.stances:
-        if st["passing_mps"] < params.ground.quiet_passing_mps:
-            quiet[st["person"], st["start"]:st["start"] + st["frames"], st["foot"]] = True
-    return quiet
+        if st["passing_mps"] < params.ground.quiet_passing_mps and (st["person"], st["foot"]) in sliding:
+            out[st["person"], st["start"]:st["start"] + st["frames"], st["foot"]] = True
+    return out
 
 
 def measure(joints: np.ndarray, fps: float, features: np.ndarray | None = None,

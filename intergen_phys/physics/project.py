@@ -50,10 +50,11 @@
   and the labels), no floor or person-person penetration beyond the tolerances (collision
   avoidance limits; touching allowed), bounded joint speeds, a held person frozen. The
   output is the scene's rigid bodies: one set of bone lengths per person (the clip's medians,
-  or ``rest_lengths``). With ``RigidParams.settle_quiet_stances`` (the sampling finish's) the
-  audit's quiet stances in the solved clip (:func:`.metrics.quiet_stances`) that no contact
-  pinned are solved again, held on the floor: what the ``slide`` flag judges is a foot the body
-  stands on, whatever the clip's toe height or noise said.
+  or ``rest_lengths``). With ``RigidParams.settle_sliding_stances`` (the sampling finish's) the
+  stances the audit sees sliding in the solved clip (:func:`.metrics.sliding_stances`) are
+  solved again, their frames that no contact pinned held at the person's planted toe height:
+  what the ``slide`` flag judges is a foot the body stands on, whatever the clip's toe height or
+  noise said.
 
 Deterministic: no randomness anywhere; time is bounded by ``iterations``.
 """
@@ -70,7 +71,7 @@ from intergen_phys.errors import IntergenPhysError
 from intergen_phys.motion.skeleton import ANKLES, FPS, HIPS, KNEES, TOES, bone_lengths, check_joints
 from intergen_phys.physics.frame import to_yup
 from intergen_phys.physics.ground import lowest_points
-from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration, quiet_stances
+from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration, sliding_stances
 from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import retarget, scene_for
 from intergen_phys.physics.rigid import RigidParams
@@ -453,15 +454,18 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         if contacts is not None:
             contact |= np.asarray(contacts, dtype=bool)
         solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference)
-        if params.rigid.settle_quiet_stances:
-            # The audit judges a foot by where the solved body stands on it: a quiet stance it
-            # sees that the contacts missed (a toe the clip holds a few cm up, or moves by its
-            # noise, so no pin held it) is solved again, its missed frames held on the floor. The
-            # solve is causal: the second one takes the first's frames up to the first change.
-            missed = quiet_stances(solved.joints, fps) & ~contact & np.asarray(movable, dtype=bool)[:, None, None]
+        if params.rigid.settle_sliding_stances:
+            # The audit judges a foot by where the solved body stands on it: a stance it sees
+            # sliding under a standing person in frames the contacts missed (a toe the clip holds
+            # a few cm up, or moves by its noise, so no pin held it) is solved again, those frames
+            # held where the person's planted toes are held. The solve is causal: the second one
+            # takes the first's frames up to the first change.
+            missed = sliding_stances(solved.joints, fps) & ~contact & np.asarray(movable, dtype=bool)[:, None, None]
             if missed.any():
                 settled = rigid_solve(scene, joints, fps, contact | missed, movable, params.rigid,
-                                      speed_reference=speed_reference, on_floor=missed, resume=solved)
+                                      speed_reference=speed_reference, resume=solved,
+                                      hold_height=np.where(missed, _planted_height(joints, contact)[:, None, None],
+                                                           np.nan))
                 # A held foot changes the path after it, and the collision rows look only
                 # ``collision_detection_m`` ahead: where the new path walks a leg into the partner
                 # (one of 64 sampled predictions, 8 cm), the first solve stands.
@@ -514,6 +518,13 @@ def _kinematic(joints: np.ndarray, fps: float, params: ProjectionParams, scene: 
         if separate and params.fix_penetration and joints.shape[0] == 2:
             out = _separate(out, params, scene, movable)
     return out
+
+
+def _planted_height(joints: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """Each person's planted toe height ``(P,)`` (m, over y = 0): the median height of its toe
+    joints in ``contact`` ``(P, T, 2)``, 0 where it has none (the InterHuman floor rule)."""
+    heights = joints[:, :, list(TOES), 1]
+    return np.array([max(float(np.median(h[c])), 0.0) if c.any() else 0.0 for h, c in zip(heights, contact)])
 
 
 def _settled_apart(settled: np.ndarray, first: np.ndarray, scene: Scene, tolerance_m: float) -> bool:

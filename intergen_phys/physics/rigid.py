@@ -45,9 +45,9 @@ The helper joints at the branching bodies (pelvis, spine3) are held at one rotat
 (:func:`rest_attach`, the clip's median child directions), so the trunk capsules are where the
 audit puts them when it retargets the solved joints: the solve collides the bodies the audit sees.
 
-A held toe stays at the clip's own toe height (not below the floor), or on the floor where the
-caller says (``solve``'s ``on_floor``: :func:`.project.project`'s settling of the quiet stances
-the audit sees in a first solve, ``settle_quiet_stances``).
+A held toe stays at the clip's own toe height (not below the floor), or at a height the caller
+gives (``solve``'s ``hold_height``: :func:`.project.project`'s settling of the stances the audit
+sees sliding in a first solve, ``settle_sliding_stances``).
 
 Deterministic: the QP is solved to the same answer from the same warm start; and causal (a
 frame depends on the frames before it only), so a second solve of the same clip with more
@@ -131,12 +131,14 @@ class RigidParams:
     push_speed_mps: float = 1.0  # the fastest a collision pushes bodies apart (per solve: x dt)
     contact_gap_frames: int = 2
     stepping: Stepping = Stepping()  # a planted foot the clip's toe outruns steps (:class:`.pins.Stepping`)
-    # Solve again where the audit, judging the solved clip, sees a foot bear the person in a quiet
-    # stance that no contact pinned (``metrics.quiet_stances``: a toe the clip holds a few cm up,
-    # or moves by its noise), those frames held on the floor (``project.project``; the second
-    # solve resumes the first at the first frame that changes). On the 64 default samples' last
-    # predictions the finish's slide flags fell 9 -> 1 (README, "The finish settles ...").
-    settle_quiet_stances: bool = False
+    # Solve again where the audit, judging the solved clip, sees a foot slide under a standing
+    # person (``metrics.sliding_stances``: the quiet stances of a foot whose drift is over the
+    # slide flag's threshold) in frames no contact pinned (a toe the clip holds a few cm up, or
+    # moves by its noise), those frames held at the person's planted toe height
+    # (``project.project``; the second solve resumes the first at the first frame that changes).
+    # Off here (captures: their slides are the capture's); on in the sampling finish (README,
+    # "The finish settles ...").
+    settle_sliding_stances: bool = False
     # A foot joint (ankle, toe) moves no faster than the clip moves its person's fastest foot
     # joint (or a reference clip does: ``solve``'s ``speed_reference``), at least
     # ``min_foot_speed_mps`` (a step needs that; not with a reference) and at most ``max_foot_speed_mps``
@@ -547,7 +549,7 @@ def rest_attach(scene: Scene, person_joints: np.ndarray, person: int) -> dict[in
 
 def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
           params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None,
-          on_floor: np.ndarray | None = None, resume: RigidResult | None = None) -> RigidResult:
+          hold_height: np.ndarray | None = None, resume: RigidResult | None = None) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
     ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring).
     A frame whose QP has no solution (a body pushed out of another faster than its joint speeds
@@ -557,8 +559,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     speed (:func:`foot_speed_cap_mps`), each person's exactly (the sampling finish passes the
     sample as it would have been without projection: its feet must not pop beyond it); by
     default ``joints`` themselves, with ``min_foot_speed_mps`` as the least bound (a step needs it).
-    ``on_floor`` ``(P, T, 2)``: contacts whose toe is held on the floor (height 0) instead of at
-    the clip's height: stances the audit sees bearing the person (:func:`project`'s settling pass).
+    ``hold_height`` ``(P, T, 2)`` (m over the floor; NaN: the clip's own): where a contact's toe
+    is held instead of at the clip's toe height (:func:`.project.project`'s settling pass).
     ``resume``: an earlier solve of the same clip with the same parameters, whose frames before
     the first one where the contacts or hold heights differ are taken as they are (the solve is
     causal: those frames would come out the same), and the solve goes on from there."""
@@ -568,8 +570,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     # A held toe stays at the clip's own toe height: smoothing lifts a planted toe toward its
     # swings (on 32 sampled predictions, float flags 0 -> 4 of 32 where the smoothed height was held).
     toe_height = np.maximum(to_zup(joints[:, :, list(TOES)])[..., 2], 0.0)  # (P, T, 2)
-    if on_floor is not None:
-        toe_height = np.where(on_floor, 0.0, toe_height)
+    if hold_height is not None:
+        toe_height = np.where(np.isnan(hold_height), toe_height, hold_height)
     joints = smoothed(joints, fps, params.smoothing_s, movable)
     model = scene.model
     target_q = retarget(scene, joints)

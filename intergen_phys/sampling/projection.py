@@ -22,8 +22,8 @@ smoothed over time (``Projection.finish_smoothing_s``, default :data:`FINISH_SMO
 (``finish_root_accel_mps2``, :data:`FINISH_ROOT_ACCEL_MPS2`; ``RigidParams.max_root_accel_mps2``):
 the network's prediction shakes and jumps from frame to frame where no body does. It also
 damps its solve more than a capture's projection (``finish_damping``, :data:`FINISH_DAMPING`;
-``RigidParams.damping``), solves again where the audit sees a foot stand quietly that no contact
-pinned (``finish_settles``, :data:`FINISH_SETTLES`; ``RigidParams.settle_quiet_stances``), and
+``RigidParams.damping``), solves again where the audit sees a foot slide under a standing person
+where no contact pinned it (``finish_settles``, :data:`FINISH_SETTLES`; ``RigidParams.settle_sliding_stances``), and
 bounds its feet by the sample as it would have been without projection (the loop runs that
 chain beside it: :mod:`.loop`).
 """
@@ -60,10 +60,10 @@ FINISH_ROOT_ACCEL_MPS2 = 20.0
 #: predictions the finish at 0.1 put 4 samples on the hover flag against 1 at 0.3, 3 on float
 #: against 2, and Phys-Err 15.6 against 15.2 mm: a network's prediction is tracked less closely.
 FINISH_DAMPING = 0.3
-#: Whether the finish solves again where the audit sees a quiet stance that no contact pinned
-#: (``RigidParams.settle_quiet_stances``): on the 64 default samples' last predictions the slide
-#: flags fell 9 -> 1 (a network's toe held a few cm up or moved by its noise is released by the
-#: pins, and the foot drifts under a standing body; see the README).
+#: Whether the finish solves again where the audit sees a foot slide under a standing person in
+#: frames no contact pinned (``RigidParams.settle_sliding_stances``): a network's toe held a few cm
+#: up or moved by its noise is released by the pins, and the foot drifts under a standing body
+#: (slide flags on 9 of the 64 default samples without it; see the README).
 FINISH_SETTLES = True
 
 
@@ -103,11 +103,11 @@ class Projection:
     def finish_params(self) -> ProjectionParams:
         """The finish's parameters: this projection's, at the rigid strength, tracking the step's
         joints smoothed over ``finish_smoothing_s`` seconds, its roots' acceleration within
-        ``finish_root_accel_mps2``, damped by ``finish_damping``, settling the audit's quiet
-        stances where ``finish_settles``."""
+        ``finish_root_accel_mps2``, damped by ``finish_damping``, settling the stances the
+        audit sees sliding where ``finish_settles``."""
         return replace(self.params, strength="rigid", rigid=replace(
             self.params.rigid, smoothing_s=self.finish_smoothing_s, max_root_accel_mps2=self.finish_root_accel_mps2,
-            damping=self.finish_damping, settle_quiet_stances=self.finish_settles))
+            damping=self.finish_damping, settle_sliding_stances=self.finish_settles))
 
     @property
     def finish_settings(self) -> dict[str, float | bool]:
