@@ -91,6 +91,22 @@ def test_a_held_partner_stays_exactly_and_the_other_gives_way():
     assert measure(result.joints, FPS).metrics["penetration_frame_ratio"] == 0  # none deeper than 1 cm
 
 
+def test_a_held_partner_under_the_floor_leaves_the_others_limits_on():
+    """A held person whose feet are 1 cm under the floor (a capture's floor) cannot be moved out
+    of it: its floor rows are left out, so the other's frames keep their collision limits (with
+    them, every frame had no solution and was solved without any) and it still gives way."""
+    from intergen_phys.physics.retarget import scene_for
+    from intergen_phys.physics.rigid import RigidParams, solve
+
+    inside = _pair_at(-0.03)
+    sunk = inside - np.array([[[[0.0, 0.01, 0.0]]], [[[0.0, 0.0, 0.0]]]])
+    contact = np.zeros((2, sunk.shape[1], 2), dtype=bool)
+    solved = solve(scene_for(sunk), sunk, FPS, contact, (False, True), RigidParams())
+    assert not solved.relaxed.any()
+    assert np.array_equal(project(sunk, FPS, RIGID, movable=(False, True)).joints[0], sunk[0])
+    assert measure(project(sunk, FPS, RIGID, movable=(False, True)).joints, FPS).metrics["penetration_frame_ratio"] == 0
+
+
 def test_a_frame_without_a_collision_solution_is_solved_without_the_collision_limits():
     """A person 5 cm beside a held one, nearly the same place: no joint speed pushes it out in a
     frame, so the collision QP has no solution; those frames drop the collision limits (reported)

@@ -615,8 +615,11 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     tasks = [positions, posture, *ankles]
     leaves = [d for p in range(persons) for j in LEAVES for d in _joint_dofs(scene, f"{PREFIXES[p]}{JOINT_NAMES[j]}")]
 
+    # The floor rows only for the persons the solve moves: a held person is where the clip has it,
+    # and a held heel a few mm under the floor would leave every frame's QP without a solution
+    # (then solved without any collision limit: the other person could walk into it).
     collisions = [SeparatingCollisionLimit(
-        model, [(_geom_names(scene, p, hands=True), ["floor"]) for p in range(persons)],
+        model, [(_geom_names(scene, p, hands=True), ["floor"]) for p in range(persons) if movable[p]],
         minimum_distance_from_collisions=-params.floor_tolerance_m,
         collision_detection_distance=params.collision_detection_m)]
     if persons == 2:
