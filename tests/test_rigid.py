@@ -539,6 +539,10 @@ def test_sliding_stances_are_the_quiet_stances_of_the_feet_the_slide_flag_flags(
     assert not sliding[0, :, 1].any()  # the right foot stands still under the still person
     assert not sliding_stances(_toe_up_and_drifting(drift_per_frame=0.002), FPS).any()  # 6 cm/s: under the flag
     assert not sliding_stances(walk(90)[None].astype(np.float64), FPS).any()  # a walker's stances are not quiet
+    from intergen_phys.physics.metrics import MetricParams, shipped_thresholds
+
+    lenient = MetricParams(thresholds={**shipped_thresholds(), "stance_drift_mps": 0.2})  # the caller's threshold
+    assert not sliding_stances(clip, FPS, lenient).any()
 
 
 def test_a_sliding_stance_no_contact_pinned_is_settled():

@@ -438,16 +438,19 @@ def sliding_stances(joints: np.ndarray, fps: float, params: MetricParams | None 
     """Where the audit sees a foot slide under a standing person ``(P, T, 2)`` (bool): the quiet
     stances (:func:`.ground.stances` the body passes over slower than ``quiet_passing_mps``) of
     each foot whose quiet drift (:func:`.ground.quiet_drift`, the ``slide`` flag's
-    ``stance_drift_mps``) is over the shipped real-capture threshold, found as :func:`measure`
-    finds them, on ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps``."""
+    ``stance_drift_mps``) is beyond ``params.thresholds`` (the shipped real-capture calibration by
+    default), found and judged as :func:`measure` and :func:`flags` do, on ``joints``
+    ``(P, T, 22, 3)`` (m, Y-up) at ``fps``."""
     params = MetricParams() if params is None else params
     joints = check_joints(joints)
     scene = scene_for(joints, margin=params.contact_distance_m)
     poses = run_poses(scene, retarget(scene, joints))
     lowest = ground.lowest_points(scene, poses)
     found = ground.stances(scene, poses, to_zup(joints[:, :, 0])[..., :2], lowest, fps, params.ground)
-    threshold = shipped_thresholds()["stance_drift_mps"]
-    sliding = {key for key, drift in ground.quiet_drift(found.stances, fps, params.ground).items() if drift > threshold}
+    metric = ARTIFACTS["slide"]
+    threshold = params.thresholds.get(metric)
+    sliding = {key for key, drift in ground.quiet_drift(found.stances, fps, params.ground).items()
+               if threshold is not None and beyond(metric, drift, threshold)}
     out = np.zeros((*joints.shape[:2], 2), dtype=bool)
     for st in found.stances:
         if st["passing_mps"] < params.ground.quiet_passing_mps and (st["person"], st["foot"]) in sliding:

@@ -669,7 +669,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
         positions.targets[:persons * NUM_JOINTS] = targets[:, t].reshape(-1, 3)
         for p in range(persons):
             clip_toes = targets[p, t, list(TOES)]
-            # held over the floor where the solved toe is, at the clip's height
+            # held over the floor where the solved toe is, at the clip's height (or ``hold_height``)
             hold_at = np.array([[*configuration.data.xpos[scene.joint_body[p, toe]][:2], toe_height[p, t, k]]
                                 for k, toe in enumerate(TOES)])
             in_contact = contact[p, t] & movable[p]
