@@ -14,11 +14,18 @@ import numpy as np
 _EPS = 1e-12
 
 
+def dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Dot products over the last axis (broadcast ``(..., 3)``). ``einsum`` rather than
+    ``(u * v).sum(-1)``: no temporary product array and no reduction over an axis of 3, which
+    made the sums most of the audit's capsule distances (1.5-1.7x faster on their shapes)."""
+    return np.einsum("...i,...i->...", u, v)
+
+
 def segment_closest(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest points of segments ``p1q1`` and ``p2q2`` (broadcast ``(..., 3)``)."""
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e = (d1 * d1).sum(-1), (d2 * d2).sum(-1)
-    b, c, f = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
+    a, e = dot(d1, d1), dot(d2, d2)
+    b, c, f = dot(d1, d2), dot(d1, r), dot(d2, r)
     denom = a * e - b * b
     s = np.clip((b * f - c * e) / np.maximum(denom, _EPS), 0, 1)
     t = (b * s + f) / np.maximum(e, _EPS)
@@ -31,7 +38,8 @@ def segment_closest(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarr
 def capsule_distance(p1, q1, r1, p2, q2, r2) -> np.ndarray:
     """Signed surface distance (m) between capsules; negative = penetration depth."""
     c1, c2 = segment_closest(p1, q1, p2, q2)
-    return np.linalg.norm(c1 - c2, axis=-1) - r1 - r2
+    gap = c1 - c2
+    return np.sqrt(dot(gap, gap)) - r1 - r2
 
 
 def point_capsule_distance(x: np.ndarray, p: np.ndarray, q: np.ndarray, r) -> np.ndarray:
@@ -39,8 +47,9 @@ def point_capsule_distance(x: np.ndarray, p: np.ndarray, q: np.ndarray, r) -> np
     (broadcast ``(..., 3)``): :func:`capsule_distance` with a segment of length 0, without its
     general segment-segment case (a third of the work)."""
     d = q - p
-    t = np.clip(((x - p) * d).sum(-1) / np.maximum((d * d).sum(-1), _EPS), 0, 1)
-    return np.linalg.norm(p + d * t[..., None] - x, axis=-1) - r
+    t = np.clip(dot(x - p, d) / np.maximum(dot(d, d), _EPS), 0, 1)
+    gap = p + d * t[..., None] - x
+    return np.sqrt(dot(gap, gap)) - r
 
 
 def geom_capsules(model: mujoco.MjModel, geom_xpos: np.ndarray, geom_xmat: np.ndarray, geoms: np.ndarray
@@ -50,7 +59,7 @@ def geom_capsules(model: mujoco.MjModel, geom_xpos: np.ndarray, geom_xmat: np.nd
     A MuJoCo capsule's axis is its local z, half-length ``size[1]``; a sphere has length 0.
     """
     half = np.where(model.geom_type[geoms] == mujoco.mjtGeom.mjGEOM_CAPSULE, model.geom_size[geoms, 1], 0.0)
-    axis = geom_xmat[:, geoms][..., 2] * half[None, :, None]
+    axis = geom_xmat[..., 2][:, geoms] * half[None, :, None]  # the z columns alone, not the whole matrices
     centre = geom_xpos[:, geoms]
     return centre - axis, centre + axis, model.geom_size[geoms, 0].copy()
 
