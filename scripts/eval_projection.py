@@ -44,8 +44,10 @@ SEEDS = 4
 # rigid solve), the same without the finish (the default before it), two other schedules, the
 # default schedule with the simulation-based strength, and the rigid constrained solve at every
 # step of the default schedule and at the last step only; "unsettled": the rigid finish without
-# its second solve of the quiet stances the audit sees (``Projection.finish_settles``).
+# its second solve of the quiet stances the audit sees (``Projection.finish_settles``); "no run steps":
+# the rigid finish stepping runners by the walk's rule (``Projection.finish_runs``).
 RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", "kinematic", "unsettled"),
+        ("end4", "kinematic", "no run steps"),
         ("end4", "kinematic", "none"),
         ("end8", "kinematic", "none"), ("every10", "kinematic", "none"), ("end4", "simulation", "none"),
         ("end4", "rigid", "rigid"), ("end1", "rigid", "rigid")]
@@ -54,8 +56,8 @@ RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", 
 def run_name(schedule: str, strength: str, finish: str) -> str:
     """A row's name: the schedule, the strength where not kinematic, "no finish" where left out."""
     name = schedule if strength == STRENGTHS[0] else f"{schedule} {strength}"
-    if finish == "unsettled":
-        return f"{name} unsettled"
+    if finish in ("unsettled", "no run steps"):
+        return f"{name} {finish}"
     return name if schedule == "none" or strength == "rigid" or finish != "none" else f"{name} no finish"
 METRICS = ["penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "skate_ratio", "float_mm",
            "ground_penetrate_mm", "skate_mm", "float_unsupported_mm", "skate_load_relative", "bone_length_std_max_mm"]
@@ -99,8 +101,9 @@ def main() -> None:
         for seed in range(args.seeds):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
             clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, batch_size=8,
                                     projection=None if schedule == "none" else Projection(
-                                        schedule, params, finish="rigid" if finish == "unsettled" else finish,
-                                        finish_settles=finish != "unsettled"))
+                                        schedule, params, finish="rigid" if finish in ("unsettled", "no run steps")
+                                        else finish, finish_settles=finish != "unsettled",
+                                        finish_runs=finish != "no run steps"))
         seconds = time.perf_counter() - began
         audits = [audit_clip(c).metrics for c in clips]
         row = {k: float(np.mean([a[k] for a in audits])) for k in METRICS}

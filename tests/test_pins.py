@@ -107,3 +107,67 @@ def test_a_step_the_clip_lifts_is_let_go_from_where_it_is():
     assert x[lifted_at - 1] > x[0]  # it was stepping
     assert abs(x[lifted_at] - x[lifted_at - 1]) <= (1.0 + 1.0) / FPS + 1e-9  # the clip's speed plus the catch-up
     assert weight[-1] == 0.0 and x[-1] == pytest.approx(clip_x(1.0, frames)[-1])
+
+
+def run_glide(speed_mps: float, frames: int, rule: Stepping | None, switch_at: int = 0):
+    """Both clip toes in contact, gliding along x at ``speed_mps``, each frame stepped by ``rule``
+    (from frame ``switch_at`` on; before it, the pins' own walk rule): the toes' x ``(2, T)``."""
+    pins = FootPins(1, 0.5, FPS, dims=2)
+    x = np.zeros((2, frames))
+    for t in range(frames):
+        clip_toe = np.array([speed_mps * t / FPS, 0.0])
+        pair = pins.frame(0, np.array([True, True]), np.stack([clip_toe, clip_toe]),
+                          stepping=rule if t >= switch_at else None)
+        x[:, t] = [pin.where[0] for pin in pair]
+    return x
+
+
+def test_a_runner_steps_in_a_runs_rhythm():
+    """Held feet under a body gliding at 3 m/s (a network's runner): with the run's rule
+    (``RUN_STEPPING``: no double support, a step in at most ``max_step_frames``) the feet take turns,
+    each swing at most that long, and neither trails the clip's toe by more than a stride; with a
+    walk's rule (steps only while the other foot has been held 3 frames, at most 2.5 m/s over the
+    floor) the steps last 10+ frames and a foot trails by more than a metre: the body, held back by
+    it, sinks (the rigid solve's runners before the run's rule)."""
+    from intergen_phys.physics.rigid import RUN_STEPPING
+
+    frames, speed = 90, 3.0
+    x = run_glide(speed, frames, RUN_STEPPING)
+    swinging = np.diff(x, axis=1) != 0
+    assert swinging[0].sum() > 10 and swinging[1].sum() > 10
+    # one foot at a time: the other leaves at the earliest in the frame this one lands
+    assert all(b - a == 1 for a, b in _runs(swinging[0] & swinging[1]))
+    for side in (0, 1):
+        lengths = [b - a for a, b in _runs(swinging[side])]
+        assert len(lengths) >= 4 and max(lengths) <= RUN_STEPPING.max_step_frames
+    trail = clip_x(speed, frames)[None] - x
+    assert trail.max() < 0.8
+    walked = run_glide(speed, frames, None)
+    walk_swings = [b - a for side in (0, 1) for a, b in _runs(np.diff(walked[side]) != 0)]
+    assert max(walk_swings) >= 10 and (clip_x(speed, frames)[None] - walked).max() > 1.0
+
+
+def test_a_walks_step_goes_on_in_a_runs_rhythm_once_the_body_runs():
+    """A step planned by the walk's rule at 2.4 m/s (30 frames) while the body then runs: from the
+    frame the run's rule applies, the rest of it takes at most ``max_step_frames``, from where it
+    is (no jump: each frame's move within the run's top speed)."""
+    from intergen_phys.physics.rigid import RUN_STEPPING
+
+    frames, speed = 60, 2.4
+    walked = run_glide(speed, frames, None)
+    first = np.flatnonzero(np.diff(walked, axis=1).any(axis=0))[0]  # the first step's first move
+    side = int(np.flatnonzero(np.diff(walked[:, first:first + 2], axis=1)[:, 0])[0])
+    walk_lengths = [b - a for a, b in _runs(np.diff(walked[side]) != 0)]
+    assert walk_lengths[0] > 10
+    switch = first + 3
+    x = run_glide(speed, frames, RUN_STEPPING, switch_at=switch)
+    moving = np.diff(x[side]) != 0
+    first_run = [(a, b) for a, b in _runs(moving)][0]
+    assert first_run[0] == first and first_run[1] - switch <= RUN_STEPPING.max_step_frames
+    assert np.abs(np.diff(x[side])).max() <= 1.5 * RUN_STEPPING.max_speed_mps / FPS + 0.05
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``[start, stop)`` of each run of True in ``mask``."""
+    edges = np.diff(np.r_[0, mask.astype(int), 0])
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))

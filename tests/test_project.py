@@ -515,6 +515,14 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
     assert Projection("end2", finish_settles=False).finish_params.rigid.settle_sliding_stances is False
     with pytest.raises(ParameterError, match="finish_settles must be True or False"):
         Projection("end2", finish_settles="yes")
+    # the finish lets runners step in a run's rhythm; a capture's rigid projection does not by default
+    from intergen_phys.physics.rigid import RUN_STEPPING
+
+    assert Projection().finish_params.rigid.run_stepping == projection_module.FINISH_RUN_STEPPING == RUN_STEPPING
+    assert ProjectionParams().rigid.run_stepping is None
+    assert Projection("end2", finish_runs=False).finish_params.rigid.run_stepping is None
+    with pytest.raises(ParameterError, match="finish_runs must be True or False"):
+        Projection("end2", finish_runs=1)
     assert run(Projection("end2"), k=1)[0][0, 0, 0, 0] == 1.0 and calls == [("kinematic", 0.0, (True, False))]
     run(Projection("end2", finish="none"), k=0)
     assert [c[0] for c in calls] == ["kinematic"]
@@ -543,6 +551,7 @@ def test_default_projected_samples_keep_one_set_of_bone_lengths():
     assert finished.meta["projection"]["finish_root_accel_mps2"] == 20.0
     assert finished.meta["projection"]["finish_damping"] == 0.3
     assert finished.meta["projection"]["finish_settles"] is True
+    assert finished.meta["projection"]["finish_runs"] is True
     assert [s.get("finish", False) for s in finished.meta["projection"]["steps"]] == [False, False, True]
     unfinished = sampler.sample(prompt, frames=40, seed=7, steps=6, projection=Projection("end2", finish="none"))[0]
     assert "finish_smoothing_s" not in unfinished.meta["projection"]

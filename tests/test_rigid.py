@@ -11,7 +11,7 @@ from conftest import CMU, need
 from intergen_phys.audit.plant import stretch
 from intergen_phys.data.synthetic import walk
 from intergen_phys.errors import IntergenPhysError
-from intergen_phys.motion.skeleton import bone_lengths, fastest_foot_mps, rest_pose
+from intergen_phys.motion.skeleton import TOES, bone_lengths, fastest_foot_mps, rest_pose
 from intergen_phys.physics.metrics import measure
 from intergen_phys.physics.pins import fill_gaps
 from intergen_phys.physics.project import ProjectionParams, project
@@ -643,3 +643,59 @@ def test_the_project_command_settles_sliding_stances_on_request(tmp_path, capsys
     settled = load_clip(out / "stand.npz")
     assert measure(settled.joints.astype(np.float64), FPS).metrics["stance_drift_mps"] < 0.1 * threshold
     assert settled.meta["projection"]["settle_sliding_stances"] is True
+
+
+def test_the_project_command_steps_runners_on_request(tmp_path, capsys):
+    """``project --run-steps`` applies the run's rule (recorded in the meta; the rigid strength only)."""
+    from intergen_phys.cli import EXIT_BAD_INPUT, main
+    from intergen_phys.formats.clip import Clip, load_clip
+
+    runner = walk(60, speed=3.0)[None] + np.array([0.0, 0.04, 0.0])
+    Clip(joints=runner.astype(np.float32), fps=FPS, text="runs").save(tmp_path / "run.npz")
+    out = tmp_path / "out"
+    assert main(["project", str(tmp_path / "run.npz"), "--out", str(out), "--run-steps", "--strength", "simulation"]) \
+        == EXIT_BAD_INPUT
+    assert "--run-steps: only the rigid strength" in capsys.readouterr().err and not out.exists()
+    assert main(["project", str(tmp_path / "run.npz"), "--out", str(out)]) == 0
+    plain = load_clip(out / "run.npz")
+    assert "run_steps" not in plain.meta["projection"]
+    assert main(["project", str(tmp_path / "run.npz"), "--out", str(out), "--run-steps", "--force"]) == 0
+    stepped = load_clip(out / "run.npz")
+    assert stepped.meta["projection"]["run_steps"] is True
+    slip = [measure(c.joints.astype(np.float64), FPS).metrics["skate_load_relative"] for c in (plain, stepped)]
+    assert slip[1] < 0.5 * slip[0]
+
+
+def test_a_gliding_runner_steps_in_a_runs_rhythm():
+    """A person whose feet glide over the floor at a run's pace, a few cm up (the synthetic walk
+    driven at 3 m/s, 4 cm up: its stance feet slide with the body, as a network's runner's do),
+    through the sampling finish (feet bounded at real capture's 10 m/s): with the run's rule its low toes are held on
+    the floor and step alternately, and the skate and glide flags go; without it they stay. The
+    rule is off for a capture's projection, and a walker (1.2 m/s) is solved to the bit as without it."""
+    from intergen_phys.physics.rigid import RUN_STEPPING, RigidParams, running_frames
+    from intergen_phys.sampling.projection import Projection
+
+    runner = walk(90, speed=3.0)[None].astype(np.float64) + np.array([0.0, 0.04, 0.0])  # gliding 4 cm up
+    assert running_frames(runner, FPS, RigidParams().run_speed_mps).all()
+    assert {"skate", "glide"} <= set(measure(runner, FPS).flags)
+    results = {}
+    for runs in (False, True):
+        params = Projection(finish_runs=runs).finish_params
+        params = replace(params, rigid=replace(params.rigid, min_foot_speed_mps=10.0))
+        results[runs] = project(runner, FPS, params).joints
+    assert {"skate", "glide"} <= set(measure(results[False], FPS).flags)
+    stepped = measure(results[True], FPS)
+    assert not {"skate", "glide", "jitter", "float", "hover", "teleport"} & set(stepped.flags)  # held on the floor
+    assert stepped.metrics["skate_load_relative"] < 0.1
+    toe_speed = np.linalg.norm(np.diff(results[True][0][:, list(TOES)][..., [0, 2]], axis=0), axis=-1) * FPS
+    assert (toe_speed < 0.05).mean() > 0.3  # planted a third of the time and more, each foot
+    on_floor = runner[0, :, 0, 1] - 0.04  # the clip's pelvis with the feet on the floor
+    assert np.abs(results[True][0, :, 0, 1] - on_floor).max() < 0.15  # the body does not sink far
+    assert ProjectionParams().rigid.run_stepping is None
+    assert Projection().finish_params.rigid.run_stepping == RUN_STEPPING
+
+    walker = walk(60, speed=1.2)[None].astype(np.float64)
+    assert not running_frames(walker, FPS, RigidParams().run_speed_mps).any()
+    plain, with_rule = (project(walker, FPS, Projection(finish_runs=runs).finish_params).joints
+                        for runs in (False, True))
+    assert np.array_equal(plain, with_rule)

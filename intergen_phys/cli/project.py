@@ -43,6 +43,9 @@ def register(sub) -> None:
                    help="solve again where the audit sees a foot slide under a standing person, held where "
                         "the person's planted toes are (as the sampling finish does: a generated clip's toe held "
                         "a few cm up or shaking; rigid strength only)")
+    p.add_argument("--run-steps", action="store_true",
+                   help="where a person runs, hold its low toes on the floor and step them in a run's rhythm "
+                        "(as the sampling finish does: a generated runner's feet glide; rigid strength only)")
     p.add_argument("--no-labels", action="store_true",
                    help="ignore the clips' foot-contact labels (features); plant feet from geometry alone")
     p.add_argument("--workers", type=int, default=1,
@@ -75,9 +78,9 @@ def _project_item(job: tuple) -> tuple[str, dict | None, str | None]:
     projected clip's fields or the reason it is a bad item. A job of its own, so that the
     clips of a folder can be projected side by side."""
     from intergen_phys.physics.project import ProjectionParams, project
-    from intergen_phys.physics.rigid import RigidParams
+    from intergen_phys.physics.rigid import RUN_STEPPING, RigidParams
 
-    item, strength, hold, rest, use_labels, settle = job
+    item, strength, hold, rest, use_labels, settle, run_steps = job
     try:
         clip = item.load()
         persons = clip.joints.shape[0]
@@ -88,14 +91,16 @@ def _project_item(job: tuple) -> tuple[str, dict | None, str | None]:
         movable = tuple(p + 1 != hold for p in range(persons))
         if not any(movable):
             raise IntergenPhysError("--hold leaves nobody to move in a one-person clip")
-        params = ProjectionParams(strength=strength, rigid=RigidParams(settle_sliding_stances=settle))
+        params = ProjectionParams(strength=strength, rigid=RigidParams(
+            settle_sliding_stances=settle, run_stepping=RUN_STEPPING if run_steps else None))
         result = project(clip.joints.astype(np.float64), clip.fps, params,
                          contacts=_contacts(clip, use_labels), movable=movable, rest_lengths=rest)
     except IntergenPhysError as err:
         return item.name, None, str(err)
     meta = {**clip.meta, "projection": {"strength": strength, "source": list(item.paths),
                                         **({"held_person": hold} if hold else {}),
-                                        **({"settle_sliding_stances": True} if settle else {}), **result.diagnostics}}
+                                        **({"settle_sliding_stances": True} if settle else {}),
+                                        **({"run_steps": True} if run_steps else {}), **result.diagnostics}}
     return item.name, {"joints": result.joints.astype(np.float32), "fps": clip.fps, "text": clip.text,
                        "meta": meta}, None
 
@@ -112,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
         raise IntergenPhysError(f"--workers must be >= 1, got {args.workers}")
     if args.settle and args.strength != "rigid":
         raise IntergenPhysError(f"--settle: only the rigid strength settles stances, not --strength {args.strength}")
+    if args.run_steps and args.strength != "rigid":
+        raise IntergenPhysError(f"--run-steps: only the rigid strength steps runners, not --strength {args.strength}")
     workers = at_most_usable_cores(args.workers, "--workers")
     out = check_output_folder(args.out)
     items, bad = collect_items(args.inputs)
@@ -122,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
     targets = {item.name: out / f"{item.name}.npz" for item in items}
     refuse_existing(targets.values(), args.force)
     rest = _rest_lengths(args.rest, args.strength)
-    jobs = [(item, args.strength, args.hold, rest, not args.no_labels, args.settle) for item in items]
+    jobs = [(item, args.strength, args.hold, rest, not args.no_labels, args.settle, args.run_steps) for item in items]
     done = 0
     if workers > 1 and len(jobs) > 1:  # each clip whole in one worker, written here as it finishes
         results = backends.pool_results(_project_item, jobs, workers, lambda job: job[0].name)

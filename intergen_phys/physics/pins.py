@@ -25,12 +25,20 @@ One rule serves both projections that pin feet (the kinematic strength's foot pa
   speed and stopped dead in the next frame, and the kinematic pass's second iteration, easing
   that landing in, made it a 4.4 m/s spike. A foot steps only while the person's other foot has
   been held for ``support_frames`` (one foot at a time, with both on the floor between steps,
-  as in walking; never into a flight), and the held one is then ``on_floor``: the caller puts it
+  as in walking; never into a flight), and never while the other steps (``support_frames = 0``:
+  a run's alternation, with flights between), and the held one is then ``on_floor``: the caller puts it
   on the floor, where it bears the person (held only horizontally, a toe 1 cm up left the person
   floating while the other swung). Should the clip lift the foot mid-step, the step stops and
   the toe returns from there as a release. Without steps a glide becomes a foot held until the
   leg runs out and then dragged (the PhysDiff skate that controls leave), or, with the contact
   ending, a pop.
+* **a running person steps in a run's rhythm**: the caller may give each frame its own
+  :class:`Stepping` (the rigid solve gives a person who runs ``RigidParams.run_stepping``): a
+  step then takes at most ``max_step_frames`` (a run's swing lasts about 0.1 s), and a step
+  planned slower (a walk's, the body since sped up) does the rest of its way from where it is in
+  that many frames. A walk's steps, bounded to ``max_speed_mps`` over the floor, take ever longer
+  as the body nears that speed (30 frames at 2.4 m/s), while the other foot stays held and the
+  body, held back, sank to the floor (64 sampled predictions: pelvises 10-60 cm down in 20 persons).
 * every swing longer than ``min_swing_m`` (a step, or a release that catches up far) lifts the
   toe at least ``clearance_m * sqrt(4 u (1 - u))`` over the floor, ``u`` the fraction of the swing done
   (of its frames for a step, of its distance for a release): a swinging foot clears the floor as
@@ -76,6 +84,7 @@ class Stepping:
     clearance_m: float = 0.08  # the toe's lowest height over the floor at mid-swing
     min_swing_m: float = 0.05  # shorter swings are not lifted
     support_frames: int = 3  # a foot steps only while the other has been held this long (both on the floor)
+    max_step_frames: int = 0  # a step lasts at most this many frames (0: no bound); at least 2
 
 
 @dataclass(frozen=True)
@@ -112,32 +121,36 @@ class FootPins:
         self.step_from = np.zeros((persons, 2, dims))
         self.step_to = np.zeros((persons, 2, dims))
         self.step_frames = np.zeros((persons, 2), dtype=int)  # 0: not stepping
+        self.step_lead = np.zeros((persons, 2, dims))  # the landing's lead on the clip's toe, and the
+        self.step_glide = np.zeros((persons, 2, dims))  # clip toe's velocity carried over the step (m/s)
         self.step_done = np.zeros((persons, 2), dtype=int)
         self.release_step = catch_up_mps / fps  # m per frame
         self.fps = fps
         self.params = stepping
 
     def frame(self, person: int, in_contact: np.ndarray, clip_toes: np.ndarray,
-              hold_at: np.ndarray | None = None) -> tuple[Pin, Pin]:
+              hold_at: np.ndarray | None = None, stepping: Stepping | None = None) -> tuple[Pin, Pin]:
         """Both toes' targets of ``person`` this frame (see the module docstring): ``in_contact``
         ``(2,)``, the clip's toes ``(2, dims)`` (m).
 
         ``hold_at`` ``(2, dims)`` is where to hold a toe should its contact begin this frame; by
         default where it is shown (the clip's toe plus what is left of an earlier release's
         offset); the rigid solve gives its solved toe, kept over the floor. A toe held while the
-        other steps is ``on_floor``: it bears the person."""
+        other steps is ``on_floor``: it bears the person. ``stepping``: this frame's stepping
+        rule instead of the pins' own (a person who runs)."""
+        rule = self.params if stepping is None else stepping
         pins = [self._target(person, side, bool(in_contact[side]), np.asarray(clip_toes[side], dtype=np.float64),
-                             None if hold_at is None else hold_at[side]) for side in range(2)]
+                             None if hold_at is None else hold_at[side], rule) for side in range(2)]
         for side in range(2):
             if self.step_frames[person, 1 - side] and self.anchor[person][side] is not None:
                 pins[side] = replace(pins[side], on_floor=True)
         return pins[0], pins[1]
 
     def _target(self, person: int, side: int, in_contact: bool, clip_toe: np.ndarray,
-                hold_at: np.ndarray | None) -> Pin:
+                hold_at: np.ndarray | None, rule: Stepping) -> Pin:
         if self.step_frames[person, side]:
             if in_contact:
-                return self._step(person, side, clip_toe)
+                return self._step(person, side, clip_toe, rule)
             # The clip lifts the foot mid-step: its own swing takes over, from where the step is.
             self.offset[person, side] = self._step_position(person, side) - clip_toe
             self.step_frames[person, side] = 0
@@ -153,14 +166,14 @@ class FootPins:
             self.held[person, side] += 1
             lag = (clip_toe - anchor)[:2]
             distance = float(np.linalg.norm(lag))
-            if (self.params.lag_m > 0 and distance > self.params.lag_m
-                    and self.held[person, 1 - side] >= self.params.support_frames):
+            if (rule.lag_m > 0 and distance > rule.lag_m and not self.step_frames[person, 1 - side]
+                    and self.held[person, 1 - side] >= rule.support_frames):
                 # How fast the clip's toe moves: over the whole hold (a frame's difference is as
                 # noisy as the network's toe).
                 glided = float(np.linalg.norm((clip_toe - self.held_from[person, side])[:2]))
-                glide_mps = min(glided * self.fps / max(self.held[person, side] - 1, 1), self.params.max_speed_mps)
-                self._begin_step(person, side, anchor, clip_toe, lag / distance, glide_mps)
-                return self._step(person, side, clip_toe)
+                glide_mps = min(glided * self.fps / max(self.held[person, side] - 1, 1), rule.max_speed_mps)
+                self._begin_step(person, side, anchor, clip_toe, lag / distance, glide_mps, rule)
+                return self._step(person, side, clip_toe, rule)
             return Pin(anchor.copy(), 1.0)
         self.held[person, side] = 0
         if anchor is not None:  # released: back from where it was held
@@ -175,29 +188,30 @@ class FootPins:
         offset *= max(size - self.release_step, 0.0) / size
         length = self.swing[person, side]
         lift = 0.0
-        if length > self.params.min_swing_m:
-            lift = _arc(self.params.clearance_m, 1.0 - min(float(np.linalg.norm(offset[:2])) / length, 1.0))
+        if length > rule.min_swing_m:
+            lift = _arc(rule.clearance_m, 1.0 - min(float(np.linalg.norm(offset[:2])) / length, 1.0))
         return Pin(clip_toe + offset, 1.0, lift)
 
     def _begin_step(self, person: int, side: int, anchor: np.ndarray, clip_toe: np.ndarray, ahead: np.ndarray,
-                    glide_mps: float) -> None:
+                    glide_mps: float, rule: Stepping) -> None:
         """Plan a step from the held ``anchor`` to ``lag_m / 2`` beyond where the clip's toe will be
         when it lands (``ahead``: the unit horizontal direction the clip's toe went, at ``glide_mps``,
         carried on over the step's frames). Both ends are fixed in the world: the foot leaves and
         lands at rest, as a foot does, instead of landing at the clip toe's speed and stopping dead
         in the next frame."""
         lead = np.zeros_like(anchor)
-        lead[:2] = ahead * (self.params.lag_m / 2)
+        lead[:2] = ahead * (rule.lag_m / 2)
         velocity = np.zeros_like(anchor)
         velocity[:2] = ahead * glide_mps
-        relative = max(self.params.speed_mps, self.params.speed_ratio * glide_mps)
+        relative = max(rule.speed_mps, rule.speed_ratio * glide_mps)
         gap = float(np.linalg.norm((clip_toe + lead - anchor)[:2]))
         # over the floor the step covers the gap plus the glide meanwhile: at most max_speed_mps
-        relative = min(relative, max(self.params.max_speed_mps - glide_mps, 0.2 * self.params.max_speed_mps))
-        frames = max(2, int(np.ceil(gap / relative * self.fps)))
+        relative = min(relative, max(rule.max_speed_mps - glide_mps, 0.2 * rule.max_speed_mps))
+        frames = max(2, int(np.ceil(gap / relative * self.fps)))  # ``_step`` bounds it by ``max_step_frames``
         land = clip_toe + lead + velocity * frames / self.fps
         land[2:] = anchor[2:]  # at the height it was held (the rigid solve's floor)
         self.step_from[person, side], self.step_to[person, side] = anchor, land
+        self.step_lead[person, side], self.step_glide[person, side] = lead, velocity
         self.step_frames[person, side], self.step_done[person, side] = frames, 0
         self.anchor[person][side] = None
         self.held[person, side] = 0
@@ -208,17 +222,29 @@ class FootPins:
         start, land = self.step_from[person, side], self.step_to[person, side]
         return start + (land - start) * (3 * u**2 - 2 * u**3)
 
-    def _step(self, person: int, side: int, clip_toe: np.ndarray) -> Pin:
+    def _step(self, person: int, side: int, clip_toe: np.ndarray, rule: Stepping) -> Pin:
         """One frame of a step in progress (world positions, ``3u^2 - 2u^3`` of the way); on its
         last frame it lands and is held there."""
+        left = self.step_frames[person, side] - self.step_done[person, side]
+        if rule.max_step_frames and left > rule.max_step_frames:
+            # Longer than ``rule`` allows (just planned, or a walk's step and the body since sped
+            # up): the rest of it from where it is, in ``max_step_frames``, to where the clip's toe
+            # will be then (the landing planned for the slow step lay as far ahead as the glide over
+            # all its frames).
+            frames = max(2, rule.max_step_frames)
+            start = self._step_position(person, side)
+            land = clip_toe + self.step_lead[person, side] + self.step_glide[person, side] * frames / self.fps
+            land[2:] = self.step_to[person, side][2:]
+            self.step_from[person, side], self.step_to[person, side] = start, land
+            self.step_frames[person, side], self.step_done[person, side] = frames, 0
         self.step_done[person, side] += 1
         done, frames = self.step_done[person, side], self.step_frames[person, side]
         u = done / frames
         start, land = self.step_from[person, side], self.step_to[person, side]
         where = self._step_position(person, side)
         if done < frames:
-            long_enough = float(np.linalg.norm((land - start)[:2])) > self.params.min_swing_m
-            return Pin(where, 1.0, _arc(self.params.clearance_m, u) if long_enough else 0.0)
+            long_enough = float(np.linalg.norm((land - start)[:2])) > rule.min_swing_m
+            return Pin(where, 1.0, _arc(rule.clearance_m, u) if long_enough else 0.0)
         self.step_frames[person, side] = 0
         self.anchor[person][side] = land.copy()
         self.held[person, side] = 1

@@ -21,6 +21,10 @@ roots and joint angles to
   steps ahead, lifted, while the other is held on the floor (a person a control slides over the
   floor walks instead of being held back: :class:`.pins.FootPins`, the kinematic strength's rule
   too);
+* **let runners run** (``run_stepping``, the sampling finish's): where a person runs, its low
+  toes are contacts held on the floor, and its held feet step alternately in a run's rhythm
+  (:func:`running_frames`; :class:`.pins.Stepping`'s ``max_step_frames``), instead of gliding
+  over the floor as a network's runner does;
 
 subject to (mink limits):
 
@@ -94,6 +98,16 @@ _DOF_WIDTH = {0: 6, 1: 3, 2: 1, 3: 1}
 _QPOS_WIDTH = {0: 7, 1: 4, 2: 1, 3: 1}
 
 
+#: How a person who runs steps in the sampling finish and ``project --run-steps`` (``RigidParams.run_stepping``):
+#: its low toes held on the floor, the held foot stepping once the body is ``lag_m`` past it,
+#: alternately (``support_frames = 0``: no double support), each step in at most
+#: ``max_step_frames``. Measured on 64 captured last-step predictions (``scripts/eval_projection.py``
+#: reruns it in full; README): skate flags 12 -> 1 of 64; a walk's rule for runners (steps only while
+#: the other foot is held, no bound on a step's frames) put jitter on 11 of 64 and sank bodies.
+RUN_STEPPING = Stepping(lag_m=0.35, speed_mps=1.0, speed_ratio=2.0, max_speed_mps=7.0, support_frames=0,
+                        max_step_frames=3)
+
+
 @dataclass(frozen=True)
 class RigidParams:
     """Costs and limits of the rigid solve (metres, seconds, radians)."""
@@ -153,6 +167,28 @@ class RigidParams:
     # does not shake from frame to frame, and a network's prediction does. The sampling finish
     # sets it (``sampling.projection.FINISH_SMOOTHING_S``).
     smoothing_s: float = 0.0
+    # How a person who runs steps (None, the default, for captures and finished clips: as one who
+    # walks, ``stepping``). A network glides a runner's feet over the floor a few cm up at 2-10 m/s,
+    # too fast for a contact (``project``'s ``contact_speed_mps``) and not faster than the body, so
+    # not a swing either: the audit sees them bear the body and slide (the ``skate`` flag on 12 of
+    # 64 default samples, every one a runner). With ``run_stepping``, in the frames where a person
+    # runs (:func:`running_frames`: its pelvis faster than ``run_speed_mps``, smoothed over 0.2 s),
+    # a toe lower than ``run_contact_height_m`` is a contact, held on the floor, and the held foot
+    # steps by this rule: alternately, without a walk's double support, each step at most
+    # ``max_step_frames``. The sampling finish sets it (:data:`RUN_STEPPING`).
+    run_stepping: Stepping | None = None
+    run_speed_mps: float = 1.5
+    run_contact_height_m: float = 0.08
+
+
+def running_frames(joints: np.ndarray, fps: float, speed_mps: float) -> np.ndarray:
+    """Frames ``(P, T)`` in which each person of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) runs: its
+    pelvis' horizontal speed, smoothed by a Gaussian of 0.2 s (a stride's bob and a network's
+    shake average out), above ``speed_mps``."""
+    if joints.shape[1] < 2:
+        return np.zeros(joints.shape[:2], dtype=bool)
+    speed = np.linalg.norm(np.gradient(joints[:, :, 0][..., [0, 2]], axis=1), axis=-1) * fps
+    return gaussian_filter1d(speed, 0.2 * fps, axis=1, mode="nearest") > speed_mps
 
 
 class BodyPositionsTask(mink.Task):
@@ -565,11 +601,20 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     the first one where the contacts or hold heights differ are taken as they are (the solve is
     causal: those frames would come out the same), and the solve goes on from there."""
     persons, frames = joints.shape[:2]
+    contact = np.asarray(contact, dtype=bool)
     floor = speed_reference is None
     speed_reference = joints if speed_reference is None else speed_reference
     # A held toe stays at the clip's own toe height: smoothing lifts a planted toe toward its
     # swings (on 32 sampled predictions, float flags 0 -> 4 of 32 where the smoothed height was held).
     toe_height = np.maximum(to_zup(joints[:, :, list(TOES)])[..., 2], 0.0)  # (P, T, 2)
+    running = np.zeros((persons, frames), dtype=bool)
+    if params.run_stepping is not None:
+        # A runner's low toe is a contact, held on the floor (the scene's, y = 0): the network's
+        # glide a few cm up held there would leave the runner floating between its steps.
+        running = running_frames(joints, fps, params.run_speed_mps) & np.asarray(movable, dtype=bool)[:, None]
+        low = running[..., None] & (joints[:, :, list(TOES), 1] < params.run_contact_height_m)
+        toe_height = np.where(low & ~contact, 0.0, toe_height)
+        contact = contact | low
     if hold_height is not None:
         toe_height = np.where(np.isnan(hold_height), toe_height, hold_height)
     joints = smoothed(joints, fps, params.smoothing_s, movable)
@@ -673,7 +718,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
             hold_at = np.array([[*configuration.data.xpos[scene.joint_body[p, toe]][:2], toe_height[p, t, k]]
                                 for k, toe in enumerate(TOES)])
             in_contact = contact[p, t] & movable[p]
-            for side, pin in enumerate(pinning.frame(p, in_contact, clip_toes, hold_at)):
+            rule = params.run_stepping if running[p, t] else None  # None: the walk's (``params.stepping``)
+            for side, pin in enumerate(pinning.frame(p, in_contact, clip_toes, hold_at, stepping=rule)):
                 planted[p, t, side] = pin.weight > 0
                 slot = persons * NUM_JOINTS + 2 * p + side
                 positions.targets[slot] = pin.where

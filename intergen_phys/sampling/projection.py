@@ -23,9 +23,10 @@ smoothed over time (``Projection.finish_smoothing_s``, default :data:`FINISH_SMO
 the network's prediction shakes and jumps from frame to frame where no body does. It also
 damps its solve more than a capture's projection (``finish_damping``, :data:`FINISH_DAMPING`;
 ``RigidParams.damping``), solves again where the audit sees a foot slide under a standing person
-where no contact pinned it (``finish_settles``, :data:`FINISH_SETTLES`; ``RigidParams.settle_sliding_stances``), and
-bounds its feet by the sample as it would have been without projection (the loop runs that
-chain beside it: :mod:`.loop`).
+where no contact pinned it (``finish_settles``, :data:`FINISH_SETTLES`; ``RigidParams.settle_sliding_stances``),
+lets a person who runs step in a run's rhythm (``finish_runs``, :data:`FINISH_RUN_STEPPING`;
+``RigidParams.run_stepping``), and bounds its feet by the sample as it would have been without
+projection (the loop runs that chain beside it: :mod:`.loop`).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 
 from intergen_phys.errors import ParameterError
 from intergen_phys.physics.project import ProjectionParams, project
-from intergen_phys.physics.rigid import foot_speed_cap_mps
+from intergen_phys.physics.rigid import RUN_STEPPING, foot_speed_cap_mps
 
 DEFAULT_SCHEDULE = "end4"
 #: What the last scheduled step ends with: ``rigid`` (the rigid solve) or ``none``.
@@ -65,6 +66,8 @@ FINISH_DAMPING = 0.3
 #: up or moved by its noise is released by the pins, and the foot drifts under a standing body
 #: (slide flags on 9 of the 64 default samples without it; see the README).
 FINISH_SETTLES = True
+#: How a person who runs steps in the finish (with ``finish_runs``): :data:`.rigid.RUN_STEPPING`.
+FINISH_RUN_STEPPING = RUN_STEPPING
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,7 @@ class Projection:
     finish_root_accel_mps2: float = FINISH_ROOT_ACCEL_MPS2
     finish_damping: float = FINISH_DAMPING
     finish_settles: bool = FINISH_SETTLES
+    finish_runs: bool = True
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
@@ -91,8 +95,9 @@ class Projection:
                                  f"got {self.finish_root_accel_mps2!r}")
         if not (np.isfinite(self.finish_damping) and self.finish_damping > 0):
             raise ParameterError("finish_damping", f"must be a finite number above 0, got {self.finish_damping!r}")
-        if not isinstance(self.finish_settles, bool):
-            raise ParameterError("finish_settles", f"must be True or False, got {self.finish_settles!r}")
+        for name in ("finish_settles", "finish_runs"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, f"must be True or False, got {getattr(self, name)!r}")
 
     @property
     def finishes_rigid(self) -> bool:
@@ -104,16 +109,19 @@ class Projection:
         """The finish's parameters: this projection's, at the rigid strength, tracking the step's
         joints smoothed over ``finish_smoothing_s`` seconds, its roots' acceleration within
         ``finish_root_accel_mps2``, damped by ``finish_damping``, settling the stances the
-        audit sees sliding where ``finish_settles``."""
+        audit sees sliding where ``finish_settles``, runners stepping by :data:`FINISH_RUN_STEPPING`
+        where ``finish_runs``."""
         return replace(self.params, strength="rigid", rigid=replace(
             self.params.rigid, smoothing_s=self.finish_smoothing_s, max_root_accel_mps2=self.finish_root_accel_mps2,
-            damping=self.finish_damping, settle_sliding_stances=self.finish_settles))
+            damping=self.finish_damping, settle_sliding_stances=self.finish_settles,
+            run_stepping=FINISH_RUN_STEPPING if self.finish_runs else self.params.rigid.run_stepping))
 
     @property
     def finish_settings(self) -> dict[str, float | bool]:
         """What ``meta.projection`` records of the finish's own settings."""
         return {"finish_smoothing_s": self.finish_smoothing_s, "finish_root_accel_mps2": self.finish_root_accel_mps2,
-                "finish_damping": self.finish_damping, "finish_settles": self.finish_settles}
+                "finish_damping": self.finish_damping, "finish_settles": self.finish_settles,
+                "finish_runs": self.finish_runs}
 
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""
