@@ -587,7 +587,9 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
           params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None,
           hold_height: np.ndarray | None = None, resume: RigidResult | None = None) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
-    ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring).
+    ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring);
+    with ``params.run_stepping``, a running person's toes under ``run_contact_height_m`` are
+    contacts too, held on the floor.
     A frame whose QP has no solution (a body pushed out of another faster than its joint speeds
     allow, against a held person or the floor) is solved without the collision limits; such frames
     are ``relaxed`` (the others always have one: standing still meets every remaining limit).
