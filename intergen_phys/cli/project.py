@@ -45,7 +45,9 @@ def register(sub) -> None:
                         "a few cm up or shaking; rigid strength only)")
     p.add_argument("--run-steps", action="store_true",
                    help="where a person runs, hold its low toes on the floor and step them in a run's rhythm "
-                        "(as the sampling finish does: a generated runner's feet glide; rigid strength only)")
+                        "(as the sampling finish does: a generated runner's feet glide; rigid strength only). For "
+                        "generated clips: a real runner steps already, and the rule moves it (7 CMU runs: 5-8 cm, "
+                        "teleport flags on 5)")
     p.add_argument("--no-labels", action="store_true",
                    help="ignore the clips' foot-contact labels (features); plant feet from geometry alone")
     p.add_argument("--workers", type=int, default=1,
