@@ -51,12 +51,14 @@ RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", 
         ("end4", "kinematic", "none"),
         ("end8", "kinematic", "none"), ("every10", "kinematic", "none"), ("end4", "simulation", "none"),
         ("end4", "rigid", "rigid"), ("end1", "rigid", "rigid")]
+#: The rows whose finish is the rigid one with one of its settings off: the finish's name -> that setting.
+FINISH_VARIANTS = {"unsettled": {"finish_settles": False}, "no run steps": {"finish_runs": False}}
 
 
 def run_name(schedule: str, strength: str, finish: str) -> str:
     """A row's name: the schedule, the strength where not kinematic, "no finish" where left out."""
     name = schedule if strength == STRENGTHS[0] else f"{schedule} {strength}"
-    if finish in ("unsettled", "no run steps"):
+    if finish in FINISH_VARIANTS:
         return f"{name} {finish}"
     return name if schedule == "none" or strength == "rigid" or finish != "none" else f"{name} no finish"
 METRICS = ["penetration_frame_ratio", "penetration_max_m", "phys_err_mm", "skate_ratio", "float_mm",
@@ -101,9 +103,8 @@ def main() -> None:
         for seed in range(args.seeds):  # one batch of the 8 prompts per seed; prompt i gets seed*1000 + i
             clips += sampler.sample(PROMPTS, frames=args.frames, seed=seed * 1000, batch_size=8,
                                     projection=None if schedule == "none" else Projection(
-                                        schedule, params, finish="rigid" if finish in ("unsettled", "no run steps")
-                                        else finish, finish_settles=finish != "unsettled",
-                                        finish_runs=finish != "no run steps"))
+                                        schedule, params, finish="rigid" if finish in FINISH_VARIANTS else finish,
+                                        **FINISH_VARIANTS.get(finish, {})))
         seconds = time.perf_counter() - began
         audits = [audit_clip(c).metrics for c in clips]
         row = {k: float(np.mean([a[k] for a in audits])) for k in METRICS}

@@ -66,6 +66,10 @@ FINISH_DAMPING = 0.3
 #: up or moved by its noise is released by the pins, and the foot drifts under a standing body
 #: (slide flags on 9 of the 64 default samples without it; see the README).
 FINISH_SETTLES = True
+#: Whether the finish lets a person who runs step in a run's rhythm (``RigidParams.run_stepping``):
+#: a network glides a runner's feet over the floor (skate flags on 12 of the 64 default samples
+#: without it, 1 with it; see the README).
+FINISH_RUNS = True
 #: How a person who runs steps in the finish (with ``finish_runs``): :data:`.rigid.RUN_STEPPING`.
 FINISH_RUN_STEPPING = RUN_STEPPING
 
@@ -83,7 +87,7 @@ class Projection:
     finish_root_accel_mps2: float = FINISH_ROOT_ACCEL_MPS2
     finish_damping: float = FINISH_DAMPING
     finish_settles: bool = FINISH_SETTLES
-    finish_runs: bool = True
+    finish_runs: bool = FINISH_RUNS
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
