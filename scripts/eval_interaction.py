@@ -8,8 +8,9 @@ frames 60-120, i.e. 2 s), sampled plain, with the default projection (``end4``: 
 the last finished by the rigid solve), without its finish, and with the simulation strength
 (without the finish), on the same noise; every sample audited. The table gives the
 person-person penetration frame ratio, mean and max depth, the separation depth, the contact
-frame ratio, Phys-Err, how closely the approach distance was met, and wall time relative to
-plain (one run, side by side).
+frame ratio, Phys-Err, how closely the approach distance was met, the largest frame-to-frame
+move of a pelvis and of any joint over the samples, how many samples each calibrated artifact
+flag fires on, and wall time relative to plain (one run, side by side).
 
 Part 2: reaction generation against the real captured handshake: each of 18_01 and 19_01 held
 in turn, the partner generated, plain and projected.
@@ -26,6 +27,7 @@ import numpy as np
 
 from intergen_phys.audit.runner import audit_clip
 from intergen_phys.fileio import atomic_write_text
+from intergen_phys.physics.metrics import ARTIFACTS
 from intergen_phys.physics.project import ProjectionParams
 from intergen_phys.sampling.projection import Projection
 
@@ -68,13 +70,18 @@ def approach_rows(sampler, seeds: int, runs: tuple = RUNS) -> tuple[dict, list]:
             controls = Controls(approach=Approach(distance_of(seed, seeds), START, END))
             clips += sampler.sample(PROMPTS, frames=FRAMES, seed=seed * 1000, projection=projection, controls=controls)
         seconds = time.perf_counter() - began
-        audits = [audit_clip(c).metrics for c in clips]
+        audited = [audit_clip(c) for c in clips]
+        audits = [a.metrics for a in audited]
         row = {k: float(np.mean([a[k] for a in audits])) for k in COLUMNS}
         row["penetration_max_m"] = float(np.max([a["penetration_max_m"] for a in audits]))
         row["separation_depth_max_m"] = float(np.max([a["separation_depth_max_m"] for a in audits]))
         errors = [c.meta["controls"]["approach"]["distance_error_m"] for c in clips]
         row["target_error_mean_m"] = float(np.mean([e["mean"] for e in errors]))
         row["target_error_max_m"] = float(np.max([e["max"] for e in errors]))
+        moves = [np.linalg.norm(np.diff(c.joints, axis=1), axis=-1) for c in clips]  # (2, T-1, 22) each, m
+        row["pelvis_step_max_m"] = float(max(m[..., 0].max() for m in moves))
+        row["joint_step_max_m"] = float(max(m.max() for m in moves))
+        row["flagged"] = {f: sum(f in a.flags for a in audited) for f in ARTIFACTS}
         row["seconds"], row["clips"] = seconds, len(clips)
         rows[name] = row
         per_sample += [{"run": name, "text": c.text, "seed": c.meta["seed"], **{k: a[k] for k in COLUMNS}}
@@ -105,10 +112,14 @@ def reaction_rows(sampler, cmu: Path, seeds: int, runs: tuple = RUNS) -> list[di
 
 
 def markdown(rows: dict, reaction: list[dict]) -> str:
-    head = list(COLUMNS) + ["target_error_mean_m", "target_error_max_m", "time_vs_plain"]
+    head = list(COLUMNS) + ["target_error_mean_m", "target_error_max_m", "pelvis_step_max_m", "joint_step_max_m",
+                            "time_vs_plain"]
     lines = ["| run | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
     for name, row in rows.items():
         lines.append(f"| {name} | " + " | ".join(f"{row[k]:.4g}" for k in head) + " |")
+    lines += ["", "| run | " + " | ".join(ARTIFACTS) + " |", "|---" * (len(ARTIFACTS) + 1) + "|"]
+    for name, row in rows.items():
+        lines.append(f"| {name} | " + " | ".join(f"{row['flagged'][f]}/{row['clips']}" for f in ARTIFACTS) + " |")
     plain, default = rows["plain"], rows["end4"]
     change = {k: default[k] / plain[k] - 1 if plain[k] else 0.0 for k in ("penetration_frame_ratio",
                                                                          "penetration_mean_m", "phys_err_mm")}

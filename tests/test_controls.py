@@ -22,7 +22,8 @@ from intergen_phys.sampling.controls import (
     parse_approach,
     read_targets,
 )
-from intergen_phys.sampling.projection import Projection
+from intergen_phys.sampling.controls.edit import ControlEdit
+from intergen_phys.sampling.projection import FINISH_PLACED_PELVIS_WEIGHT, Projection
 from intergen_phys.sampling.sampler import Sampler
 
 
@@ -248,18 +249,23 @@ def test_library_errors_name_python_parameters_and_the_cli_its_flags(tmp_path):
         read_targets(tmp_path / "t.csv")
 
 
-def test_controls_that_move_persons_leave_the_rigid_finish_out(tiny):
-    """Targets, an approach or keyframes slide whole persons: the rigid finish's planted feet would
-    hold them back, so their windows keep the steps' strength alone; a held partner keeps it."""
+def test_the_rigid_finish_keeps_an_approach_and_leaves_targets_out(tiny):
+    """An approach places persons by their pelvises: the finish keeps it (its pelvises held there,
+    the feet stepping after them). Targets slide whole persons at frames of their own: their
+    windows keep the steps' strength alone. A held partner keeps the finish."""
     sampler = Sampler.from_checkpoint(tiny)
     approach = sampler.sample(["they meet"], frames=30, steps=3, projection=Projection("end1"),
                               controls=Controls(approach=Approach(0.5, 10, 30)))[0]
-    assert approach.meta["projection"]["finish"] == "none"
-    assert not any(s.get("finish") for s in approach.meta["projection"]["steps"])
+    assert approach.meta["projection"]["finish"] == "rigid"
+    assert [s.get("finish", False) for s in approach.meta["projection"]["steps"]] == [False, True]
+    assert approach.meta["projection"]["steps"][-1]["placed_pelvis_weight"] == FINISH_PLACED_PELVIS_WEIGHT
     assert approach.meta["controls"]["approach"]["distance_error_m"]["max"] < 0.05
+    targets = sampler.sample(["they meet"], frames=30, steps=3, projection=Projection("end1"),
+                             controls=Controls(targets=(PelvisTarget(20, 0, 0.0, 1.0),)))[0]
+    assert targets.meta["projection"]["finish"] == "none"
+    placement = ControlEdit(None, Controls(approach=Approach(0.5, 10, 20), ramp_frames=4), None, 30).placement()
+    assert placement[:, [5, 6, 8, 10, 19, 20, 21, 22]] == pytest.approx(np.array([[0, 0, 0.5, 1, 1, 0.5, 0, 0]] * 2))
+    assert not any(s.get("finish") for s in targets.meta["projection"]["steps"])
     held = sampler.sample(["they react"], frames=30, steps=3, projection=Projection("end1"),
                           controls=Controls(held=HeldPerson.from_clip(_partner(), 0)))[0]
     assert held.meta["projection"]["finish"] == "rigid"
-    assert Controls(targets=(PelvisTarget(10, 0, 0.0, 1.0),)).moves_persons
-    assert Controls(keyframes=Keyframes(_partner().joints[:, :1], (0,))).moves_persons
-    assert not Controls(held=HeldPerson.from_clip(_partner(), 0)).moves_persons and not Controls().moves_persons

@@ -448,7 +448,8 @@ def test_the_last_projected_step_ends_with_the_rigid_solve(monkeypatch):
 
     calls, smoothing = [], []
 
-    def fake_project(joints, fps, params, contacts=None, movable=None, speed_reference=None):
+    def fake_project(joints, fps, params, contacts=None, movable=None, speed_reference=None, pelvis_weight=None):
+        assert pelvis_weight is None  # no control places anyone here
         reference = None if speed_reference is None else speed_reference[0, 0, 0, 0]
         calls.append((params.strength, joints[0, 0, 0, 0], movable) + ((reference,) if reference is not None else ()))
         smoothing.append(params.rigid.smoothing_s)

@@ -699,3 +699,44 @@ def test_a_gliding_runner_steps_in_a_runs_rhythm():
     plain, with_rule = (project(walker, FPS, Projection(finish_runs=runs).finish_params).joints
                         for runs in (False, True))
     assert np.array_equal(plain, with_rule)
+
+
+def test_a_person_a_control_places_walks_there_on_its_own_feet():
+    """A standing person slid 0.9 m forward over half a second, feet and all, as an approach slides
+    one (the network's labels say its feet stay planted): with the pelvis held where the control
+    places it and the placed persons' stepping, the finish keeps it within a few cm while its feet
+    step after it, planted feet not sliding and the body upright. Held less hard, the pins hold it
+    back (12 cm); with the walk's stepping it sinks to a crouch. (Its last step lands 10 cm past
+    where the slide stops, the step's lead, and the foot comes back: the slide flag's quiet drift
+    sees that, as on 5 of the 32 approach samples of ``scripts/eval_interaction.py``.)"""
+    from intergen_phys.sampling.projection import FINISH_PLACED_PELVIS_WEIGHT, Projection
+
+    frames = 70
+    clip = np.repeat(_standing(1), frames, axis=0)
+    clip[:, :, 2] += np.clip((np.arange(frames) - 20) / 15, 0, 1)[:, None] * 0.9
+    labels = np.ones((1, frames, 2), dtype=bool)
+    weight = 1 + (FINISH_PLACED_PELVIS_WEIGHT - 1) * np.clip((np.arange(frames) - 10) / 30, 0, 1)[None]
+
+    def finish(params, pelvis_weight):
+        out = project(clip[None], FPS, params, contacts=labels, pelvis_weight=pelvis_weight).joints[0]
+        lag = np.linalg.norm((out[:, 0] - clip[:, 0])[:, [0, 2]], axis=-1)
+        return out, lag, float(clip[0, 0, 1] - out[:, 0, 1].min())
+
+    placed = Projection().placed_finish_params
+    out, lag, sank = finish(placed, weight)
+    assert lag[20:40].max() < 0.05 and lag[45:].max() < 0.01 and sank < 0.15
+    toes = out[:, list(TOES)]
+    speed = np.linalg.norm(np.diff(toes[..., [0, 2]], axis=0), axis=-1) * FPS
+    for side in range(2):  # each foot steps, lifted, and stands still between its steps
+        stepping = speed[:, side] > 0.05
+        assert 3 <= stepping.sum() <= 25 and toes[1:, side, 1][stepping].max() > 0.05
+    audit = measure(out[None], FPS)
+    assert not {"skate", "float", "hover", "teleport", "glide", "jitter"} & set(audit.flags)
+    assert audit.metrics["skate_load_relative"] < 0.05
+
+    assert finish(placed, None)[1][20:40].max() > 0.1  # held back by its pins
+    assert finish(Projection().finish_params, weight)[2] > 0.3  # the walk's steps: a crouch
+    with pytest.raises(IntergenPhysError, match="pelvis_weight"):
+        project(clip[None], FPS, placed, pelvis_weight=np.ones((1, 3)))
+    with pytest.raises(IntergenPhysError, match="only the rigid strength"):
+        project(clip[None], FPS, ProjectionParams(), pelvis_weight=weight)

@@ -409,7 +409,8 @@ def _pin_feet(joints: np.ndarray, contact: np.ndarray, fps: float, params: Proje
 
 def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = ProjectionParams(),
             contacts: np.ndarray | None = None, movable: tuple[bool, ...] | None = None,
-            rest_lengths: np.ndarray | None = None, speed_reference: np.ndarray | None = None) -> ProjectionResult:
+            rest_lengths: np.ndarray | None = None, speed_reference: np.ndarray | None = None,
+            pelvis_weight: np.ndarray | None = None) -> ProjectionResult:
     """Project ``joints`` (P, T, 22, 3) (m, Y-up) toward plausibility; see the module docstring.
 
     ``contacts`` (P, T, 2) optionally gives the toe contacts (e.g. the clip's own labels).
@@ -420,6 +421,9 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
     ``speed_reference`` (P, T, 22, 3): the clip whose fastest feet bound the rigid strength's
     feet (default ``joints``; a rigid solve that finishes another strength's projection passes
     the clip that one began from: see :func:`.rigid.solve`; the rigid strength only).
+    ``pelvis_weight`` (P, T): per person and frame, how many times harder the pelvis is held to
+    the clip's over the floor (a control that places persons; :func:`.rigid.solve`; the rigid
+    strength only).
     """
     joints = check_joints(joints)
     movable = tuple(True for _ in range(joints.shape[0])) if movable is None else tuple(bool(m) for m in movable)
@@ -443,6 +447,13 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         speed_reference = check_joints(speed_reference)
         if speed_reference.shape != joints.shape:
             raise IntergenPhysError(f"speed_reference: expected shape {joints.shape}, got {speed_reference.shape}")
+    if pelvis_weight is not None:
+        if params.strength != "rigid":
+            raise IntergenPhysError("pelvis_weight: only the rigid strength weighs the pelvis")
+        pelvis_weight = np.asarray(pelvis_weight, dtype=np.float64)
+        if pelvis_weight.shape != joints.shape[:2] or not np.isfinite(pelvis_weight).all() or (pelvis_weight < 0).any():
+            raise IntergenPhysError(f"pelvis_weight: expected finite weights >= 0 of shape (persons, frames) = "
+                                    f"{joints.shape[:2]}, got shape {pelvis_weight.shape}")
     began = time.perf_counter()
     scene = scene_for(joints) if rest_lengths is None else build_scene(rest_lengths, persons=joints.shape[0])
     before = _diagnose(joints, scene)
@@ -453,7 +464,8 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
         contact = toe_contacts(joints, fps, params)
         if contacts is not None:
             contact |= np.asarray(contacts, dtype=bool)
-        solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference)
+        solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference,
+                             pelvis_weight=pelvis_weight)
         if params.rigid.settle_sliding_stances:
             # The audit judges a foot by where the solved body stands on it: a stance it sees
             # sliding under a standing person in frames the contacts missed (a toe the clip holds
@@ -463,7 +475,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
             missed = sliding_stances(solved.joints, fps) & ~contact & np.asarray(movable, dtype=bool)[:, None, None]
             if missed.any():
                 settled = rigid_solve(scene, joints, fps, contact | missed, movable, params.rigid,
-                                      speed_reference=speed_reference, resume=solved,
+                                      speed_reference=speed_reference, resume=solved, pelvis_weight=pelvis_weight,
                                       hold_height=np.where(missed, _planted_height(joints, contact)[:, None, None],
                                                            np.nan))
                 # A held foot changes the path after it, and the collision rows look only

@@ -585,7 +585,8 @@ def rest_attach(scene: Scene, person_joints: np.ndarray, person: int) -> dict[in
 
 def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
           params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None,
-          hold_height: np.ndarray | None = None, resume: RigidResult | None = None) -> RigidResult:
+          hold_height: np.ndarray | None = None, resume: RigidResult | None = None,
+          pelvis_weight: np.ndarray | None = None) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
     ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring);
     with ``params.run_stepping``, a running person's toes under ``run_contact_height_m`` are
@@ -601,7 +602,11 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     is held instead of at the clip's toe height (:func:`.project.project`'s settling pass).
     ``resume``: an earlier solve of the same clip with the same parameters, whose frames before
     the first one where the contacts or hold heights differ are taken as they are (the solve is
-    causal: those frames would come out the same), and the solve goes on from there."""
+    causal: those frames would come out the same), and the solve goes on from there.
+    ``pelvis_weight`` ``(P, T)`` (1: as the other joints): how many times harder each person's
+    pelvis is held to the clip's over the floor (its two horizontal rows), per frame: a control
+    that places persons (the sampling finish of an approach) wins over the pins that would hold
+    a person back; its feet step after it."""
     persons, frames = joints.shape[:2]
     contact = np.asarray(contact, dtype=bool)
     floor = speed_reference is None
@@ -731,6 +736,9 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
                     positions.targets[slot, 2] = 0.0
                 costs[slot] = params.planted_cost * pin.weight
         positions.set_costs(costs)
+        if pelvis_weight is not None:
+            for p in range(persons):  # the pelvis' x and y rows (Z-up)
+                positions.cost[3 * p * NUM_JOINTS:3 * p * NUM_JOINTS + 2] *= pelvis_weight[p, t]
         posture.set_target(target_q[t])
         for k, task in enumerate(ankles):
             task.set_target(mink.SE3.from_rotation(mink.SO3(ankle_quat[t, k])))

@@ -35,6 +35,9 @@ class ProjectionHook(JointSpaceEdit):
     scheduled step runs the rigid solve after the step's strength (on its result, with the same
     contacts). ``diagnostics[b]`` collects, per sample of the batch, one entry per projection
     run (the finish is an entry of its own, ``"finish": true``; before the taper).
+    ``placement`` ``(P, T)`` in [0, 1]: where a control places persons by their pelvises (an
+    approach), which the finish keeps (:func:`.projection.project_step`), its feet stepping by
+    :data:`.projection.FINISH_PLACED_STEPPING`.
     """
 
     #: Frames over which the projection's displacement returns to full strength beside a fixed frame.
@@ -42,14 +45,15 @@ class ProjectionHook(JointSpaceEdit):
 
     def __init__(self, normalizer: Normalizer, projection: Projection, steps: int, fps: float = FPS,
                  held: tuple[int, ...] = (), fixed: np.ndarray | None = None,
-                 pool: WorkerPool | None = None) -> None:
+                 pool: WorkerPool | None = None, placement: np.ndarray | None = None) -> None:
         """``pool``: worker processes that project a batch's samples side by side (each sample's
         projection is independent and deterministic: the same joints as in this process)."""
         super().__init__(normalizer)
         self.fps, self.params, self.held, self.pool = fps, projection.params, tuple(held), pool
         self.schedule = projection.step_indices(steps)
         self.finish_at = min(self.schedule) if projection.finishes_rigid and self.schedule else None
-        self.finish_params = projection.finish_params
+        self.placement = placement
+        self.finish_params = projection.finish_params if placement is None else projection.placed_finish_params
         self.diagnostics: dict[int, list[dict]] = {}
         self.strength = None if fixed is None or not np.any(fixed) else fixed_taper(fixed, self.FIXED_RAMP_FRAMES)
         self._unprojected: list[np.ndarray] | None = None  # per sample, joints without projection
@@ -81,7 +85,7 @@ class ProjectionHook(JointSpaceEdit):
         if k != self.finish_at:
             return (joints, self.fps, self.params, toe_labels, movable)
         unprojected = None if self._unprojected is None else self._unprojected[b]
-        return (joints, self.fps, self.params, toe_labels, movable, self.finish_params, unprojected)
+        return (joints, self.fps, self.params, toe_labels, movable, self.finish_params, unprojected, self.placement)
 
     def _taken(self, b: int, k: int, t: int, joints: np.ndarray, projected: np.ndarray, runs: list[dict]) -> np.ndarray:
         """Record sample ``b``'s runs and return the joints the step takes (tapered beside fixed frames)."""

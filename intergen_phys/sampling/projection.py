@@ -27,6 +27,11 @@ where no contact pinned it (``finish_settles``, :data:`FINISH_SETTLES`; ``RigidP
 lets a person who runs step in a run's rhythm (``finish_runs``, :data:`FINISH_RUN_STEPPING`;
 ``RigidParams.run_stepping``), and bounds its feet by the sample as it would have been without
 projection (the loop runs that chain beside it: :mod:`.loop`).
+
+A control that places persons by their pelvises (an approach) is kept by the finish: over the
+control's frames, ramped in over its ramp, the pelvises are held
+:data:`FINISH_PLACED_PELVIS_WEIGHT` times harder over the floor (``project_step``'s
+``placement``), and the persons' feet step by :data:`FINISH_PLACED_STEPPING`.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from intergen_phys.errors import ParameterError
+from intergen_phys.physics.pins import Stepping
 from intergen_phys.physics.project import ProjectionParams, project
 from intergen_phys.physics.rigid import RUN_STEPPING, foot_speed_cap_mps
 
@@ -72,6 +78,18 @@ FINISH_SETTLES = True
 FINISH_RUNS = True
 #: How a person who runs steps in the finish (with ``finish_runs``): :data:`.rigid.RUN_STEPPING`.
 FINISH_RUN_STEPPING = RUN_STEPPING
+#: How many times harder the finish holds a pelvis that a control places (an approach's frames)
+#: over the floor than the other joints (``rigid.solve``'s ``pelvis_weight``). On the 32 approach
+#: samples of ``scripts/eval_interaction.py`` (the finish's inputs captured, the finish replayed):
+#: with the pins alone the approach distance was missed by 7.2 cm on average, at 30 by 0.7 cm,
+#: at 100 by 0.6 cm with more float (README).
+FINISH_PLACED_PELVIS_WEIGHT = 30.0
+#: How the feet of a person whom a control places step in the finish: the walk's rule
+#: (:class:`.pins.Stepping`) with one frame of double support, steps of at most 6 frames, up to
+#: 4 m/s: an approach slides a person up to 0.4 m in a frame where the network's prediction jumps,
+#: and with the walk's three frames of support and 2.5 m/s a person held back by its own pins sank
+#: to a crouch (pelvis 0.9 -> 0.2 m over the floor, one of the 32).
+FINISH_PLACED_STEPPING = Stepping(support_frames=1, max_step_frames=6, max_speed_mps=4.0)
 
 
 @dataclass(frozen=True)
@@ -121,6 +139,13 @@ class Projection:
             run_stepping=FINISH_RUN_STEPPING if self.finish_runs else self.params.rigid.run_stepping))
 
     @property
+    def placed_finish_params(self) -> ProjectionParams:
+        """The finish's parameters for a window whose controls place persons: :attr:`finish_params`
+        with the feet stepping by :data:`FINISH_PLACED_STEPPING`."""
+        finish = self.finish_params
+        return replace(finish, rigid=replace(finish.rigid, stepping=FINISH_PLACED_STEPPING))
+
+    @property
     def finish_settings(self) -> dict[str, float | bool]:
         """What ``meta.projection`` records of the finish's own settings."""
         return {"finish_smoothing_s": self.finish_smoothing_s, "finish_root_accel_mps2": self.finish_root_accel_mps2,
@@ -134,26 +159,34 @@ class Projection:
 
 def project_step(joints: np.ndarray, fps: float, params: ProjectionParams, contacts: np.ndarray,
                  movable: tuple[bool, ...], finish: ProjectionParams | None = None,
-                 unprojected: np.ndarray | None = None) -> tuple[np.ndarray, list[dict]]:
+                 unprojected: np.ndarray | None = None, placement: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, list[dict]]:
     """One scheduled step's projection of one sample: ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at
     ``params``' strength, then, with ``finish``, the rigid solve on that result with the same toe
     ``contacts`` ``(P, T, 2)`` and held persons, its feet no faster than ``unprojected``'s (the
     same sample without projection, ``(P, T, 22, 3)``; without it, than ``joints``': the
     kinematic strength's releases can be faster). Returns the joints and one diagnostics dict per
     run (the finish's marked ``"finish": true``, with the bound it kept, ``foot_speed_bound_mps``
-    per movable person, and what gave it, ``foot_speed_reference``). A job of its own (torch-free,
-    picklable), so a batch's samples can be projected in worker processes."""
+    per movable person, what gave it, ``foot_speed_reference``, and with a ``placement`` the
+    ``placed_pelvis_weight``). ``placement`` ``(P, T)``
+    in [0, 1]: where a control places each person by its pelvis (1: over the control's frames;
+    ramped in before them), which the finish holds :data:`FINISH_PLACED_PELVIS_WEIGHT` times
+    harder there. A job of its own (torch-free, picklable), so a batch's samples can be projected
+    in worker processes."""
     result = project(joints, fps, params, contacts=contacts, movable=movable)
     runs = [result.diagnostics]
     if finish is not None:
         reference = joints if unprojected is None else unprojected
-        result = project(result.joints, fps, finish, contacts=contacts, movable=movable, speed_reference=reference)
+        weight = None if placement is None else 1.0 + (FINISH_PLACED_PELVIS_WEIGHT - 1.0) * np.asarray(placement)
+        result = project(result.joints, fps, finish, contacts=contacts, movable=movable, speed_reference=reference,
+                         pelvis_weight=weight)
         limited = finish.rigid.limit_foot_speed  # without the limit nothing bounds them
         bounds = [round(foot_speed_cap_mps(person, fps, finish.rigid, floor=False), 4) if free and limited else None
                   for person, free in zip(reference, movable)]
         runs.append({"finish": True, **result.diagnostics,
                      "foot_speed_reference": "prediction" if unprojected is None else "unprojected",
-                     "foot_speed_bound_mps": bounds})
+                     "foot_speed_bound_mps": bounds,
+                     **({} if placement is None else {"placed_pelvis_weight": FINISH_PLACED_PELVIS_WEIGHT})})
     return result.joints, runs
 
 

@@ -184,16 +184,18 @@ class Sampler:
                 ) -> tuple[np.ndarray, np.ndarray, WindowPlan, ProjectionHook | None, float]:
         """One window for ``prompts``: world joints and features, its plan, its hook, seconds per prompt."""
         plan = plan_window(controls, frames, self.normalizer, len(prompts), overlap)
-        if projection is not None and projection.finishes_rigid and controls.moves_persons:
-            # Targets, an approach or keyframes move whole persons, sliding their feet: the rigid
-            # solve's planted feet would hold them back (measured: an approach missed by 0.35 m on
-            # average), so such a window keeps the steps' strength alone.
+        slides_persons = bool(controls.targets) or controls.keyframes is not None
+        if projection is not None and projection.finishes_rigid and slides_persons:
+            # Targets and keyframes move whole persons, sliding their feet: the rigid solve's
+            # planted feet would hold them back (measured on an approach before the finish held
+            # placed pelvises: missed by 0.35 m on average), so such a window keeps the steps'
+            # strength alone. An approach the finish keeps (``plan.placement``).
             projection = replace(projection, finish="none")
         hook = None
         if projection is not None:
             pool = self._projection_pool(len(prompts)) if projection.step_indices(steps) else None
             hook = ProjectionHook(self.normalizer, projection, steps, FPS, held=plan.held,
-                                  fixed=plan.fixed_frames(frames), pool=pool)
+                                  fixed=plan.fixed_frames(frames), pool=pool, placement=plan.placement)
         began = time.perf_counter()
         feats = self.sample_features(prompts, frames, seed, steps, guidance, hook, inpaint=plan.inpaint,
                                      edit=plan.edit, progress=progress, solver=solver).numpy()

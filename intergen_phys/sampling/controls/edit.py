@@ -109,6 +109,17 @@ class ControlEdit(JointSpaceEdit):
         # the shift is measured after the turn (a turn about the pelvis leaves the pelvis in place)
         return _move_person(turned, _taper(self.frames, keys, shift, self.controls.ramp_frames), np.zeros(self.frames))
 
+    def placement(self) -> np.ndarray | None:
+        """``(2, T)`` in [0, 1]: how fully this edit places each person by its pelvis per frame (1
+        over an approach's frames, ramped in and out as :meth:`_approach` moves them), for the
+        sampling finish to keep; ``None`` without an approach."""
+        a = self.controls.approach
+        if a is None:
+            return None
+        ramp, ramp_after = self.controls.ramp_frames, max(self.controls.ramp_frames // 2, 1)
+        weight = _taper(self.frames, np.arange(a.start, a.end), np.ones((a.end - a.start, 1)), ramp, ramp_after)[:, 0]
+        return np.stack([weight, weight])
+
     def _approach(self, joints: np.ndarray, a: Approach) -> np.ndarray:
         frames = np.arange(a.start, a.end)
         p0, p1 = joints[0, frames, PELVIS][:, [0, 2]], joints[1, frames, PELVIS][:, [0, 2]]
@@ -127,7 +138,7 @@ class ControlEdit(JointSpaceEdit):
             middle = (p0 + p1) / 2
             wanted = {0: middle - a.distance / 2 * u, 1: middle + a.distance / 2 * u}
         out = joints.copy()
-        ramp, ramp_after = self.controls.ramp_frames, max(self.controls.ramp_frames // 2, 1)
+        ramp, ramp_after = self.controls.ramp_frames, max(self.controls.ramp_frames // 2, 1)  # as placement()
         for person, target in wanted.items():
             shift = target - (p0, p1)[person]
             look = u if person == 0 else -u  # each faces the other

@@ -37,6 +37,12 @@ class WindowPlan:
             fixed[list(self.controls.keyframes.frames)] = True
         return fixed
 
+    @property
+    def placement(self) -> np.ndarray | None:
+        """``(2, T)`` in [0, 1]: where the controls place persons by their pelvises (an approach),
+        for the projection's finish to keep (:meth:`.ControlEdit.placement`); ``None``: nowhere."""
+        return None if self.edit is None else self.edit.placement()
+
     def finish(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Model-frame features ``(N, 2, T, 262)`` -> world ``(joints (N, 2, T, 22, 3), features)``."""
         world = self.frame.features_to_world(features)

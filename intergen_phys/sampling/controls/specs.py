@@ -105,11 +105,6 @@ class Controls:
     def empty(self) -> bool:
         return self.held is None and not self.targets and self.approach is None and self.keyframes is None
 
-    @property
-    def moves_persons(self) -> bool:
-        """Whether a control moves whole persons over the floor (targets, an approach, keyframes)."""
-        return bool(self.targets) or self.approach is not None or self.keyframes is not None
-
     def check(self, frames: int) -> None:
         """Every control fits a clip of ``frames`` frames; one :class:`ParameterError` otherwise."""
         if self.held is not None:
