@@ -45,14 +45,16 @@ SEEDS = 4
 # default schedule with the simulation-based strength, and the rigid constrained solve at every
 # step of the default schedule and at the last step only; "unsettled": the rigid finish without
 # its second solve of the quiet stances the audit sees (``Projection.finish_settles``); "no run steps":
-# the rigid finish stepping runners by the walk's rule (``Projection.finish_runs``).
+# the rigid finish stepping runners by the walk's rule (``Projection.finish_runs``); "no audit
+# feet": without its second solve of the feet the audit sees under the floor (``finish_audit_feet``).
 RUNS = [("none", "kinematic", "none"), ("end4", "kinematic", "rigid"), ("end4", "kinematic", "unsettled"),
-        ("end4", "kinematic", "no run steps"),
+        ("end4", "kinematic", "no run steps"), ("end4", "kinematic", "no audit feet"),
         ("end4", "kinematic", "none"),
         ("end8", "kinematic", "none"), ("every10", "kinematic", "none"), ("end4", "simulation", "none"),
         ("end4", "rigid", "rigid"), ("end1", "rigid", "rigid")]
 #: The rows whose finish is the rigid one with one of its settings off: the finish's name -> that setting.
-FINISH_VARIANTS = {"unsettled": {"finish_settles": False}, "no run steps": {"finish_runs": False}}
+FINISH_VARIANTS = {"unsettled": {"finish_settles": False}, "no run steps": {"finish_runs": False},
+                   "no audit feet": {"finish_audit_feet": False}}
 
 
 def run_name(schedule: str, strength: str, finish: str) -> str:

@@ -740,3 +740,28 @@ def test_a_person_a_control_places_walks_there_on_its_own_feet():
         project(clip[None], FPS, placed, pelvis_weight=np.ones((1, 3)))
     with pytest.raises(IntergenPhysError, match="only the rigid strength"):
         project(clip[None], FPS, ProjectionParams(), pelvis_weight=weight)
+
+
+def test_the_finish_solves_again_where_the_audit_sees_a_foot_under_the_floor(sampled_walk):
+    """The solve keeps its own feet on the floor, but the audit re-derives a foot's twist from the
+    joints and can find the heel under it: with ``audit_feet`` (the sampling finish's default, off
+    for captures) the finish solves again from the first frame where the audit sees a person deeper
+    under the floor than the tolerance, the ankles held as the audit derives them. The frames before
+    are the first solve's to the bit; the audit's ground penetration falls, no flag is added."""
+    from intergen_phys.physics.rigid import RigidParams
+    from intergen_phys.sampling.projection import Projection
+
+    clip, _ = sampled_walk
+    params = Projection(finish_settles=False).finish_params  # the settling pass left out: one change at a time
+    assert params.rigid.audit_feet and not RigidParams().audit_feet
+    assert not Projection(finish_audit_feet=False).finish_params.rigid.audit_feet
+    once = project(clip.joints, clip.fps, replace(params, rigid=replace(params.rigid, audit_feet=False))).joints
+    again = project(clip.joints, clip.fps, params).joints
+    before, after = measure(once, clip.fps), measure(again, clip.fps)
+    under = (before.per_frame["lowest_point_m"] < -params.rigid.floor_tolerance_m).any(axis=0)
+    first = int(under.argmax())
+    assert under.any() and first > 0
+    assert np.array_equal(again[:, :first], once[:, :first]) and not np.array_equal(again, once)
+    assert after.metrics["ground_penetrate_mm"] < 0.6 * before.metrics["ground_penetrate_mm"]
+    assert set(after.flags) <= set(before.flags)
+    assert bone_lengths(again).std(axis=1).max() < 1e-9

@@ -74,7 +74,7 @@ from intergen_phys.physics.ground import lowest_points
 from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration, sliding_stances
 from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import retarget, scene_for
-from intergen_phys.physics.rigid import RigidParams
+from intergen_phys.physics.rigid import RigidParams, audit_ankles
 from intergen_phys.physics.rigid import solve as rigid_solve
 from intergen_phys.physics.scene import PoseResult, Scene, build_scene, run_poses
 from intergen_phys.physics.track import TrackingParams, track
@@ -466,6 +466,10 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
             contact |= np.asarray(contacts, dtype=bool)
         solved = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference,
                              pelvis_weight=pelvis_weight)
+        ankles = None
+        if params.rigid.audit_feet:
+            solved, ankles = _audit_feet(scene, joints, fps, contact, movable, params, solved, speed_reference,
+                                         pelvis_weight)
         if params.rigid.settle_sliding_stances:
             # The audit judges a foot by where the solved body stands on it: a stance it sees
             # sliding under a standing person in frames the contacts missed (a toe the clip holds
@@ -476,6 +480,7 @@ def project(joints: np.ndarray, fps: float = FPS, params: ProjectionParams = Pro
             if missed.any():
                 settled = rigid_solve(scene, joints, fps, contact | missed, movable, params.rigid,
                                       speed_reference=speed_reference, resume=solved, pelvis_weight=pelvis_weight,
+                                      ankle_quat=ankles,
                                       hold_height=np.where(missed, _planted_height(joints, contact)[:, None, None],
                                                            np.nan))
                 # A held foot changes the path after it, and the collision rows look only
@@ -530,6 +535,27 @@ def _kinematic(joints: np.ndarray, fps: float, params: ProjectionParams, scene: 
         if separate and params.fix_penetration and joints.shape[0] == 2:
             out = _separate(out, params, scene, movable)
     return out
+
+
+def _audit_feet(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
+                params: ProjectionParams, solved, speed_reference: np.ndarray | None,
+                pelvis_weight: np.ndarray | None) -> tuple:
+    """``RigidParams.audit_feet``: the rigid ``solved`` result of ``joints`` solved again from the
+    first frame where the audit (retargeting the solved joints) sees a movable person deeper under
+    the floor than the floor tolerance, the ankles held as the audit derives them from the solved
+    joints; kept where the persons penetrate each other no deeper than before. Returns the result
+    and the ankle orientations it held (``None``: the first solve stands)."""
+    seen = lowest_points(scene, run_poses(scene, retarget(scene, solved.joints)))  # (P, T), m
+    below = (seen < -params.rigid.floor_tolerance_m) & np.asarray(movable, dtype=bool)[:, None]
+    if not below.any():
+        return solved, None
+    ankles = audit_ankles(scene, solved.joints, fps, params.rigid)
+    again = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference,
+                        pelvis_weight=pelvis_weight, ankle_quat=ankles, resume=solved,
+                        resume_from=int(below.any(axis=0).argmax()))
+    if not _settled_apart(again.joints, solved.joints, scene, params.rigid.penetration_tolerance_m):
+        return solved, None
+    return again, ankles
 
 
 def _planted_height(joints: np.ndarray, contact: np.ndarray) -> np.ndarray:

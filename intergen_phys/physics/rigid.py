@@ -153,6 +153,14 @@ class RigidParams:
     # Off here (captures: their slides are the capture's); on in the sampling finish (README,
     # "The finish settles ...").
     settle_sliding_stances: bool = False
+    # Solve again, from the first frame where the audit, retargeting the solved joints, sees a
+    # movable person's lowest point deeper under the floor than ``floor_tolerance_m``, with the
+    # ankles held as the audit derives them from the first solve's joints (:func:`audit_ankles`):
+    # the solve keeps its own feet on the floor, but the audit re-derives a foot's twist from the
+    # joints and can find the heel under it (``project.project``; the second solve is kept where
+    # the persons penetrate each other no deeper). Off here (captures); on in the sampling finish
+    # (``sampling.projection.FINISH_AUDIT_FEET``).
+    audit_feet: bool = False
     # A foot joint (ankle, toe) moves no faster than the clip moves its person's fastest foot
     # joint (or a reference clip does: ``solve``'s ``speed_reference``), at least
     # ``min_foot_speed_mps`` (a step needs that; not with a reference) and at most ``max_foot_speed_mps``
@@ -544,6 +552,18 @@ def _body_poses(scene: Scene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return xpos, xquat
 
 
+def audit_ankles(scene: Scene, joints: np.ndarray, fps: float, params: RigidParams) -> np.ndarray:
+    """The ankle bodies' world orientations ``(T, 2 P, 4)`` (w, x, y, z; Z-up) as the audit's
+    retargeting derives them from ``joints`` ``(P, T, 22, 3)`` (m, Y-up): the heel sits off the
+    ankle-toe line, and the audit places it by this derivation, not by the solve's own feet; the
+    twist about the foot's axis kept continuous as :func:`solve` keeps it (``foot_twist_rad_s``)."""
+    persons = joints.shape[0]
+    ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
+    toe_offsets = scene.model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
+    return continuous_twist(_body_poses(scene, retarget(scene, joints))[1][:, ankle_bodies], toe_offsets,
+                            params.foot_twist_rad_s / fps)
+
+
 def smoothed(joints: np.ndarray, fps: float, sigma_s: float, movable: tuple[bool, ...]) -> np.ndarray:
     """``joints`` ``(P, T, 22, 3)`` with each movable person's trajectories smoothed over time by a
     Gaussian of ``sigma_s`` seconds at ``fps`` (the ends held as they are: ``nearest``); the others,
@@ -586,7 +606,8 @@ def rest_attach(scene: Scene, person_joints: np.ndarray, person: int) -> dict[in
 def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, movable: tuple[bool, ...],
           params: RigidParams = RigidParams(), speed_reference: np.ndarray | None = None,
           hold_height: np.ndarray | None = None, resume: RigidResult | None = None,
-          pelvis_weight: np.ndarray | None = None) -> RigidResult:
+          pelvis_weight: np.ndarray | None = None, ankle_quat: np.ndarray | None = None,
+          resume_from: int | None = None) -> RigidResult:
     """The rigid projection of ``joints`` ``(P, T, 22, 3)`` (m, Y-up) at ``fps`` in ``scene``;
     ``contact`` ``(P, T, 2)`` are the toe contacts to keep planted (see the module docstring);
     with ``params.run_stepping``, a running person's toes under ``run_contact_height_m`` are
@@ -606,7 +627,11 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     ``pelvis_weight`` ``(P, T)`` (1: as the other joints): how many times harder each person's
     pelvis is held to the clip's over the floor (its two horizontal rows), per frame: a control
     that places persons (the sampling finish of an approach) wins over the pins that would hold
-    a person back; its feet step after it."""
+    a person back; its feet step after it.
+    ``ankle_quat`` ``(T, 2 P, 4)`` (w, x, y, z; Z-up world): where the ankle bodies' orientation
+    is held instead of the clip's own (:func:`audit_ankles` of an earlier solve: see
+    :func:`.project.project`). ``resume_from``: with ``resume``, solve again from this frame at
+    the latest."""
     persons, frames = joints.shape[:2]
     contact = np.asarray(contact, dtype=bool)
     floor = speed_reference is None
@@ -651,6 +676,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
             raise IntergenPhysError(f"resume: not a solve of this clip ({persons} person(s), {frames} frames)")
         differs = ((contact != resume.contact) | (toe_height != resume.hold_height)).any(axis=(0, 2))
         start = int(differs.argmax()) if differs.any() else frames
+        if resume_from is not None:
+            start = min(start, max(int(resume_from), 0))
     # One task: every SMPL joint body of each person (tracking), then each toe again (the pins).
     toe_bodies = [scene.joint_body[p, toe] for p in range(persons) for toe in TOES]
     bodies = np.concatenate([scene.joint_body[:persons].ravel(), toe_bodies])
@@ -700,8 +727,9 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
 
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
     toe_offsets = model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
-    ankle_quat = continuous_twist(_body_poses(scene, target_q)[1][:, ankle_bodies], toe_offsets,
-                                  params.foot_twist_rad_s / fps)
+    if ankle_quat is None:
+        ankle_quat = continuous_twist(_body_poses(scene, target_q)[1][:, ankle_bodies], toe_offsets,
+                                      params.foot_twist_rad_s / fps)
 
     dt = 1.0 / (fps * params.iterations_per_frame)
     out_q = np.empty_like(target_q)

@@ -76,6 +76,11 @@ FINISH_SETTLES = True
 #: a network glides a runner's feet over the floor (skate flags on 12 of the 64 default samples
 #: without it, 1 with it; see the README).
 FINISH_RUNS = True
+#: Whether the finish solves again where the audit sees a foot under the floor that the solve kept
+#: on it (``RigidParams.audit_feet``): the audit re-derives a foot's twist from the joints. On the
+#: 64 default samples' captured finish inputs: ground penetration flags 3 -> 0 of 64, Phys-Err
+#: 12.9 -> 8.6 mm (README).
+FINISH_AUDIT_FEET = True
 #: How a person who runs steps in the finish (with ``finish_runs``): :data:`.rigid.RUN_STEPPING`.
 FINISH_RUN_STEPPING = RUN_STEPPING
 #: How many times harder the finish holds a pelvis that a control places (an approach's frames)
@@ -106,6 +111,7 @@ class Projection:
     finish_damping: float = FINISH_DAMPING
     finish_settles: bool = FINISH_SETTLES
     finish_runs: bool = FINISH_RUNS
+    finish_audit_feet: bool = FINISH_AUDIT_FEET
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
@@ -117,7 +123,7 @@ class Projection:
                                  f"got {self.finish_root_accel_mps2!r}")
         if not (np.isfinite(self.finish_damping) and self.finish_damping > 0):
             raise ParameterError("finish_damping", f"must be a finite number above 0, got {self.finish_damping!r}")
-        for name in ("finish_settles", "finish_runs"):
+        for name in ("finish_settles", "finish_runs", "finish_audit_feet"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, f"must be True or False, got {getattr(self, name)!r}")
 
@@ -135,7 +141,7 @@ class Projection:
         where ``finish_runs``."""
         return replace(self.params, strength="rigid", rigid=replace(
             self.params.rigid, smoothing_s=self.finish_smoothing_s, max_root_accel_mps2=self.finish_root_accel_mps2,
-            damping=self.finish_damping, settle_sliding_stances=self.finish_settles,
+            damping=self.finish_damping, settle_sliding_stances=self.finish_settles, audit_feet=self.finish_audit_feet,
             run_stepping=FINISH_RUN_STEPPING if self.finish_runs else self.params.rigid.run_stepping))
 
     @property
@@ -150,7 +156,7 @@ class Projection:
         """What ``meta.projection`` records of the finish's own settings."""
         return {"finish_smoothing_s": self.finish_smoothing_s, "finish_root_accel_mps2": self.finish_root_accel_mps2,
                 "finish_damping": self.finish_damping, "finish_settles": self.finish_settles,
-                "finish_runs": self.finish_runs}
+                "finish_runs": self.finish_runs, "finish_audit_feet": self.finish_audit_feet}
 
     def step_indices(self, steps: int) -> set[int]:
         """The loop indices ``k`` at which to project, for ``steps`` DDIM steps."""
