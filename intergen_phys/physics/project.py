@@ -74,7 +74,7 @@ from intergen_phys.physics.ground import lowest_points
 from intergen_phys.physics.metrics import MetricParams, foot_skate, ground_penetration, sliding_stances
 from intergen_phys.physics.pins import FootPins, Stepping, fill_gaps
 from intergen_phys.physics.retarget import retarget, scene_for
-from intergen_phys.physics.rigid import RigidParams, audit_ankles
+from intergen_phys.physics.rigid import RigidParams, ankle_orientations
 from intergen_phys.physics.rigid import solve as rigid_solve
 from intergen_phys.physics.scene import PoseResult, Scene, build_scene, run_poses
 from intergen_phys.physics.track import TrackingParams, track
@@ -545,11 +545,12 @@ def _audit_feet(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarra
     the floor than the floor tolerance, the ankles held as the audit derives them from the solved
     joints; kept where the persons penetrate each other no deeper than before. Returns the result
     and the ankle orientations it held (``None``: the first solve stands)."""
-    seen = lowest_points(scene, run_poses(scene, retarget(scene, solved.joints)))  # (P, T), m
+    audited = retarget(scene, solved.joints)  # the audit's angles of the solved joints
+    seen = lowest_points(scene, run_poses(scene, audited))  # (P, T), m
     below = (seen < -params.rigid.floor_tolerance_m) & np.asarray(movable, dtype=bool)[:, None]
     if not below.any():
         return solved, None
-    ankles = audit_ankles(scene, solved.joints, fps, params.rigid)
+    ankles = ankle_orientations(scene, audited, fps, params.rigid)
     again = rigid_solve(scene, joints, fps, contact, movable, params.rigid, speed_reference=speed_reference,
                         pelvis_weight=pelvis_weight, ankle_quat=ankles, resume=solved,
                         resume_from=int(below.any(axis=0).argmax()))

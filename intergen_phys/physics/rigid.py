@@ -155,7 +155,7 @@ class RigidParams:
     settle_sliding_stances: bool = False
     # Solve again, from the first frame where the audit, retargeting the solved joints, sees a
     # movable person's lowest point deeper under the floor than ``floor_tolerance_m``, with the
-    # ankles held as the audit derives them from the first solve's joints (:func:`audit_ankles`):
+    # ankles held as the audit derives them from the first solve's joints (:func:`ankle_orientations`):
     # the solve keeps its own feet on the floor, but the audit re-derives a foot's twist from the
     # joints and can find the heel under it (``project.project``; the second solve is kept where
     # the persons penetrate each other no deeper). Off here (captures); on in the sampling finish
@@ -552,16 +552,16 @@ def _body_poses(scene: Scene, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return xpos, xquat
 
 
-def audit_ankles(scene: Scene, joints: np.ndarray, fps: float, params: RigidParams) -> np.ndarray:
-    """The ankle bodies' world orientations ``(T, 2 P, 4)`` (w, x, y, z; Z-up) as the audit's
-    retargeting derives them from ``joints`` ``(P, T, 22, 3)`` (m, Y-up): the heel sits off the
-    ankle-toe line, and the audit places it by this derivation, not by the solve's own feet; the
-    twist about the foot's axis kept continuous as :func:`solve` keeps it (``foot_twist_rad_s``)."""
-    persons = joints.shape[0]
+def ankle_orientations(scene: Scene, qpos: np.ndarray, fps: float, params: RigidParams) -> np.ndarray:
+    """The ankle bodies' world orientations ``(T, 2 P, 4)`` (w, x, y, z; Z-up) of a ``qpos``
+    sequence, the twist about each foot's axis kept continuous (``foot_twist_rad_s``): what
+    :func:`solve` holds the ankles at. Of the clip's retargeted angles by default; of the audit's
+    retargeting of a solved clip's joints where the audit places the heel otherwise (the heel sits
+    off the ankle-toe line; ``solve``'s ``ankle_quat``, :func:`.project.project`)."""
+    persons = scene.persons
     ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
     toe_offsets = scene.model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
-    return continuous_twist(_body_poses(scene, retarget(scene, joints))[1][:, ankle_bodies], toe_offsets,
-                            params.foot_twist_rad_s / fps)
+    return continuous_twist(_body_poses(scene, qpos)[1][:, ankle_bodies], toe_offsets, params.foot_twist_rad_s / fps)
 
 
 def smoothed(joints: np.ndarray, fps: float, sigma_s: float, movable: tuple[bool, ...]) -> np.ndarray:
@@ -629,7 +629,7 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     that places persons (the sampling finish of an approach) wins over the pins that would hold
     a person back; its feet step after it.
     ``ankle_quat`` ``(T, 2 P, 4)`` (w, x, y, z; Z-up world): where the ankle bodies' orientation
-    is held instead of the clip's own (:func:`audit_ankles` of an earlier solve: see
+    is held instead of the clip's own (:func:`ankle_orientations` of the audit's retargeting of an earlier solve: see
     :func:`.project.project`). ``resume_from``: with ``resume``, solve again from this frame at
     the latest."""
     persons, frames = joints.shape[:2]
@@ -725,11 +725,8 @@ def solve(scene: Scene, joints: np.ndarray, fps: float, contact: np.ndarray, mov
     limits: list = [*collisions, feet]
     qp = BoxedQP(model.nv, sorted(set(frozen) | set(leaves) | set(attached)), balls, params.max_joint_speed_rad_s)
 
-    ankle_bodies = [scene.joint_body[p, a] for p in range(persons) for a in ANKLES]
-    toe_offsets = model.body_pos[[scene.joint_body[p, toe] for p in range(persons) for toe in TOES]]
     if ankle_quat is None:
-        ankle_quat = continuous_twist(_body_poses(scene, target_q)[1][:, ankle_bodies], toe_offsets,
-                                      params.foot_twist_rad_s / fps)
+        ankle_quat = ankle_orientations(scene, target_q, fps, params)
 
     dt = 1.0 / (fps * params.iterations_per_frame)
     out_q = np.empty_like(target_q)

@@ -78,8 +78,8 @@ FINISH_SETTLES = True
 FINISH_RUNS = True
 #: Whether the finish solves again where the audit sees a foot under the floor that the solve kept
 #: on it (``RigidParams.audit_feet``): the audit re-derives a foot's twist from the joints. On the
-#: 64 default samples' captured finish inputs: ground penetration flags 3 -> 0 of 64, Phys-Err
-#: 12.9 -> 8.6 mm (README).
+#: 64 default samples (``scripts/eval_projection.py --seeds 8``): ground penetration flags 3 -> 0
+#: of 64, Phys-Err 12.9 -> 9.1 mm, at about a tenth more wall time than plain (README).
 FINISH_AUDIT_FEET = True
 #: How a person who runs steps in the finish (with ``finish_runs``): :data:`.rigid.RUN_STEPPING`.
 FINISH_RUN_STEPPING = RUN_STEPPING
