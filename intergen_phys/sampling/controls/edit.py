@@ -109,6 +109,11 @@ class ControlEdit(JointSpaceEdit):
         # the shift is measured after the turn (a turn about the pelvis leaves the pelvis in place)
         return _move_person(turned, _taper(self.frames, keys, shift, self.controls.ramp_frames), np.zeros(self.frames))
 
+    @property
+    def _approach_ramps(self) -> tuple[int, int]:
+        """Frames over which an approach's moves ramp in before its frames and out after them."""
+        return self.controls.ramp_frames, max(self.controls.ramp_frames // 2, 1)
+
     def placement(self) -> np.ndarray | None:
         """``(2, T)`` in [0, 1]: how fully this edit places each person by its pelvis per frame (1
         over an approach's frames, ramped in and out as :meth:`_approach` moves them), for the
@@ -116,7 +121,7 @@ class ControlEdit(JointSpaceEdit):
         a = self.controls.approach
         if a is None:
             return None
-        ramp, ramp_after = self.controls.ramp_frames, max(self.controls.ramp_frames // 2, 1)
+        ramp, ramp_after = self._approach_ramps
         weight = _taper(self.frames, np.arange(a.start, a.end), np.ones((a.end - a.start, 1)), ramp, ramp_after)[:, 0]
         return np.stack([weight, weight])
 
@@ -138,7 +143,7 @@ class ControlEdit(JointSpaceEdit):
             middle = (p0 + p1) / 2
             wanted = {0: middle - a.distance / 2 * u, 1: middle + a.distance / 2 * u}
         out = joints.copy()
-        ramp, ramp_after = self.controls.ramp_frames, max(self.controls.ramp_frames // 2, 1)  # as placement()
+        ramp, ramp_after = self._approach_ramps
         for person, target in wanted.items():
             shift = target - (p0, p1)[person]
             look = u if person == 0 else -u  # each faces the other
